@@ -1,0 +1,5 @@
+import sys
+
+from linknet.cli import main
+
+sys.exit(main())

@@ -1,0 +1,136 @@
+"""What the vision stages hand to the optimizer, and what the recognizer writes (SPEC section 2).
+
+:class:`Candidates` are the detected joints and joint pairs with their confidences (boxes g1-h2 of
+Figure 2); :class:`Solution` is one mechanism of the final Pareto set (box h3). ``recognition_json``
+and ``read_recognition`` are the only writers and readers of the recognizer's output file.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from linknet.errors import LinknetError
+from linknet.fileio import read_json
+from linknet.linkage import Linkage
+
+OBJECTIVE_NAMES = ("joint_likelihood", "connection_likelihood", "residual_joints",
+                   "residual_connections", "feasibility")
+
+
+@dataclass(frozen=True, eq=False)
+class Candidates:
+    """Joints ``(N, 2)`` with confidences ``(N,)``; edges ``(M, 2)`` (``i < j``) with ``(M,)``."""
+
+    joints: np.ndarray
+    joint_confidence: np.ndarray
+    edges: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
+    edge_confidence: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def __post_init__(self):
+        object.__setattr__(self, "joints", np.asarray(self.joints, np.float64).reshape(-1, 2))
+        object.__setattr__(self, "joint_confidence", np.asarray(self.joint_confidence, np.float64).reshape(-1))
+        object.__setattr__(self, "edges", np.asarray(self.edges, np.int64).reshape(-1, 2))
+        object.__setattr__(self, "edge_confidence", np.asarray(self.edge_confidence, np.float64).reshape(-1))
+        if len(self.joints) != len(self.joint_confidence):
+            raise ValueError("one confidence per joint")
+        if len(self.edges) != len(self.edge_confidence):
+            raise ValueError("one confidence per edge")
+        if len(self.edges) and (self.edges.min() < 0 or self.edges.max() >= len(self.joints)
+                                or np.any(self.edges[:, 0] >= self.edges[:, 1])):
+            raise ValueError("edges must be (i, j) with i < j indexing the joints")
+
+    @property
+    def num_joints(self) -> int:
+        return len(self.joints)
+
+    def subset(self, keep) -> "Candidates":
+        """Keep joints ``keep`` (in order) and the edges between them, re-indexed."""
+        keep = np.asarray(keep, np.int64)
+        index = -np.ones(self.num_joints, np.int64)
+        index[keep] = np.arange(len(keep))
+        e = index[self.edges] if len(self.edges) else self.edges
+        ok = np.all(e >= 0, axis=1) if len(e) else np.zeros(0, bool)
+        e = np.sort(e[ok], axis=1)
+        return Candidates(self.joints[keep], self.joint_confidence[keep], e, self.edge_confidence[ok])
+
+    def scaled(self, sx: float, sy: float) -> "Candidates":
+        return Candidates(self.joints * [sx, sy], self.joint_confidence, self.edges, self.edge_confidence)
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "joints": [[round(float(x), 2), round(float(y), 2), round(float(c), 5)]
+                       for (x, y), c in zip(self.joints, self.joint_confidence)],
+            "edges": [[int(i), int(j), round(float(c), 5)] for (i, j), c in zip(self.edges, self.edge_confidence)],
+        }
+
+    @classmethod
+    def from_json(cls, data: dict, path="<candidates>") -> "Candidates":
+        try:
+            j = np.asarray(data["joints"], np.float64).reshape(-1, 3)
+            e = np.asarray(data["edges"], np.float64).reshape(-1, 3)
+            return cls(j[:, :2], j[:, 2], e[:, :2].astype(np.int64), e[:, 2])
+        except (KeyError, TypeError, ValueError) as err:
+            raise LinknetError(f"malformed 'candidates' ({err})", path) from None
+
+
+@dataclass(frozen=True, eq=False)
+class Solution:
+    """One mechanism of the final Pareto set.
+
+    ``linkage`` holds the solution's own joints (coordinates), edges and ground pivots;
+    ``candidate_joints`` maps each of its joints back to an index of the candidates.
+    """
+
+    linkage: Linkage
+    candidate_joints: tuple[int, ...] = ()
+    feasible: bool = False
+    objectives: dict[str, float] = field(default_factory=dict)
+
+    def to_json(self, rank: int) -> dict[str, Any]:
+        lk = self.linkage
+        out = {
+            "rank": int(rank),
+            "joints": [[round(float(x), 2), round(float(y), 2)] for x, y in lk.joints],
+            "edges": [[int(i), int(j)] for i, j in lk.edges],
+            "bodies": [[int(v) for v in b] for b in lk.bodies],
+            "ground": [int(g) for g in lk.ground],
+            "feasible": bool(self.feasible),
+            "objectives": {k: round(float(self.objectives.get(k, 0.0)), 6) for k in OBJECTIVE_NAMES},
+        }
+        if self.candidate_joints:
+            out["candidate_joints"] = [int(c) for c in self.candidate_joints]
+        return out
+
+    @classmethod
+    def from_json(cls, data: dict, path="<solution>") -> "Solution":
+        try:
+            lk = Linkage(np.asarray(data["joints"], np.float64).reshape(-1, 2),
+                         [tuple(e) for e in data["edges"]], data.get("ground", []))
+            return cls(lk, tuple(data.get("candidate_joints", ())), bool(data.get("feasible", False)),
+                       {k: float(v) for k, v in data.get("objectives", {}).items()})
+        except (KeyError, TypeError, ValueError) as err:
+            raise LinknetError(f"malformed solution ({err})", path) from None
+
+
+def recognition_json(image: str, width: int, height: int, candidates: Candidates,
+                     solutions: list[Solution], **extra) -> dict[str, Any]:
+    """The recognizer's output for one image, exactly as SPEC section 2."""
+    out = {"image": str(image), "width": int(width), "height": int(height),
+           "candidates": candidates.to_json(),
+           "solutions": [s.to_json(rank) for rank, s in enumerate(solutions, start=1)]}
+    out.update(extra)
+    return out
+
+
+def read_recognition(path: str | os.PathLike) -> tuple[dict, Candidates, list[Solution]]:
+    """Read a recognizer output file: (the raw dict, candidates, solutions best first)."""
+    data = read_json(path)
+    if not isinstance(data, dict) or "candidates" not in data or "solutions" not in data:
+        raise LinknetError("not a linknet recognition file (needs 'candidates' and 'solutions')", path)
+    cands = Candidates.from_json(data["candidates"], path)
+    sols = [Solution.from_json(s, path) for s in sorted(data["solutions"], key=lambda s: s.get("rank", 0))]
+    return data, cands, sols

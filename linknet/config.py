@@ -1,0 +1,256 @@
+"""Configuration: one frozen dataclass per pipeline stage, loaded from YAML.
+
+A config file has one section per stage (``data``, ``generator``, ``render``, ``features``,
+``joints``, ``foreground``, ``bodies``, ``optimizer``, ``train``, ``evaluate``). Every key is
+checked: an unknown key or a value of the wrong type is a one-line error that names the file and
+the key. Missing keys take the defaults below. The resolved config is written beside every output
+and travels inside every checkpoint.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+
+from linknet.errors import LinknetError
+from linknet.fileio import atomic_write_bytes
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    """Which images to train and test on (the paper's MECH135 / MECHS250 stand-ins)."""
+
+    split: Literal["textbook", "sketch"] = "textbook"
+    seed: int = 0
+    cache_dir: str = "data"          # generated splits are cached here, keyed by config hash
+    dataset: str | None = None       # a user's SPEC dataset folder instead of generated data
+    test_subsets: tuple[str, ...] = ()  # empty: the split's designated three test subsets
+
+
+@dataclass(frozen=True)
+class GeneratorConfig:
+    """Random valid 1-DOF mechanisms (see linknet.mechanisms)."""
+
+    width: int = 800
+    height: int = 600
+    min_joint_distance: float = 24.0  # px at 800 x 600
+    margin: float = 40.0              # px between the mechanism and the image border
+    partial_mechanism_prob: float = 0.2
+
+
+@dataclass(frozen=True)
+class RenderConfig:
+    """Drawing mechanisms as textbook figures and sketches (see linknet.render)."""
+
+    textbook_count: int = 135
+    sketchers: int = 25
+    sketches_per_sketcher: int = 10
+
+
+@dataclass(frozen=True)
+class FeatureConfig:
+    """HOG-like features (section 5.1): 64 x 64 window, 8 px cells, 2 x 2 blocks, 9 bins."""
+
+    window: int = 64
+    cell: int = 8
+    block: int = 2
+    bins: int = 9
+
+
+@dataclass(frozen=True)
+class JointConfig:
+    """Joint detector g1: SVM or CSVM (section 5.1)."""
+
+    method: Literal["svm", "csvm"] = "svm"
+    foreground: bool = True
+    svm_c: float = 0.01
+    epochs: int = 30
+    negatives_per_image: int = 60
+    hard_negative_rounds: int = 1
+    nms_radius: float = 12.0
+    context_scales: tuple[float, ...] = (2.0, 3.0)
+
+
+@dataclass(frozen=True)
+class ForegroundConfig:
+    """Greedy foreground extraction h1 (section 5.1.2)."""
+
+    saturate: float = 0.01
+    dilate: int = 7
+    fill_holes: bool = False
+
+
+@dataclass(frozen=True)
+class BodyConfig:
+    """Body detector g2 (section 5.2): svm4, svm2 or the unsupervised dg / tg scores."""
+
+    method: Literal["svm4", "svm2", "dg", "tg"] = "svm4"
+    folds: int = 5
+    svm_c: float = 1.0
+
+
+@dataclass(frozen=True)
+class OptimizerConfig:
+    """NSGA-II structure optimization h3 (section 5.3, Table 2)."""
+
+    constraints: Literal["naive", "graph"] = "graph"
+    engine: Literal["fast", "pymoo"] = "fast"
+    population_factor: int = 200
+    generations: int = 20
+    crossover_prob: float = 0.9
+    mutation_prob: float = 0.1
+    tournament_fraction: float = 0.02
+    runs: int = 5
+    min_joint_distance: float = 20.0
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Where training writes its checkpoint and TensorBoard logs."""
+
+    out: str = "runs/textbook"
+    checkpoint: str = "model.pt"
+    seed: int = 0
+    threads: int = 0  # 0: torch's default
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """Evaluation protocol (section 6): conditions of Table 5, matching radius."""
+
+    conditions: tuple[int, ...] = (5,)
+    match_radius: float = 0.02  # fraction of the image diagonal
+
+
+@dataclass(frozen=True)
+class Config:
+    data: DataConfig = field(default_factory=DataConfig)
+    generator: GeneratorConfig = field(default_factory=GeneratorConfig)
+    render: RenderConfig = field(default_factory=RenderConfig)
+    features: FeatureConfig = field(default_factory=FeatureConfig)
+    joints: JointConfig = field(default_factory=JointConfig)
+    foreground: ForegroundConfig = field(default_factory=ForegroundConfig)
+    bodies: BodyConfig = field(default_factory=BodyConfig)
+    optimizer: OptimizerConfig = field(default_factory=OptimizerConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    evaluate: EvalConfig = field(default_factory=EvalConfig)
+
+
+def _convert(value: Any, hint: Any, where: str, source: str) -> Any:
+    """Check ``value`` against the type ``hint``; return it converted (lists to tuples)."""
+    origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if dataclasses.is_dataclass(hint):
+        return _build(hint, value, where, source)
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for a in args:
+            if a is type(None):
+                continue
+            try:
+                return _convert(value, a, where, source)
+            except LinknetError as e:
+                errors.append(str(e))
+        raise LinknetError(f"key '{where}' has the wrong type: got {value!r}, expected {hint}", source)
+    if origin is Literal:
+        if value not in args:
+            raise LinknetError(f"key '{where}' must be one of {', '.join(map(repr, args))}, got {value!r}", source)
+        return value
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise LinknetError(f"key '{where}' must be a list, got {value!r}", source)
+        item = args[0] if args else Any
+        return tuple(_convert(v, item, f"{where}[{k}]", source) for k, v in enumerate(value))
+    if hint is Any:
+        return value
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise LinknetError(f"key '{where}' must be true or false, got {value!r}", source)
+        return value
+    if hint is int:
+        if not isinstance(value, int) or isinstance(value, bool):
+            raise LinknetError(f"key '{where}' must be an integer, got {value!r}", source)
+        return value
+    if hint is float:
+        if not isinstance(value, (int, float)) or isinstance(value, bool):
+            raise LinknetError(f"key '{where}' must be a number, got {value!r}", source)
+        return float(value)
+    if hint is str:
+        if not isinstance(value, str):
+            raise LinknetError(f"key '{where}' must be a string, got {value!r}", source)
+        return value
+    raise TypeError(f"unsupported config type {hint} at {where}")
+
+
+def _build(cls, data: Any, where: str, source: str):
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise LinknetError(f"section '{where or 'top level'}' must be a mapping, got {data!r}", source)
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    for key in data:
+        if key not in names:
+            prefix = f"{where}." if where else ""
+            raise LinknetError(f"unknown config key '{prefix}{key}' (known: {', '.join(sorted(names))})", source)
+    kwargs = {k: _convert(v, hints[k], f"{where}.{k}" if where else k, source) for k, v in data.items()}
+    return cls(**kwargs)
+
+
+def config_from_dict(data: dict, source: str = "<config>") -> Config:
+    return _build(Config, data, "", source)
+
+
+def load_config(path: str | os.PathLike | None = None, overrides: dict | None = None) -> Config:
+    """Load a YAML config (defaults where ``path`` is None), then apply ``overrides``.
+
+    ``overrides`` maps dotted keys to values, e.g. ``{"joints.method": "csvm"}``.
+    """
+    data: dict = {}
+    source = str(path) if path is not None else "<defaults>"
+    if path is not None:
+        try:
+            text = Path(path).read_text()
+        except FileNotFoundError:
+            raise LinknetError("no such config file", path) from None
+        except (OSError, UnicodeDecodeError) as e:
+            raise LinknetError(f"cannot read config ({e})", path) from None
+        try:
+            data = yaml.safe_load(text) or {}
+        except yaml.YAMLError as e:
+            raise LinknetError(f"not valid YAML ({' '.join(str(e).split())})", path) from None
+    for dotted, value in (overrides or {}).items():
+        node = data
+        *parents, last = dotted.split(".")
+        for p in parents:
+            node = node.setdefault(p, {})
+            if not isinstance(node, dict):
+                raise LinknetError(f"cannot set '{dotted}': '{p}' is not a section", source)
+        node[last] = value
+    return config_from_dict(data, source)
+
+
+def config_to_dict(config) -> dict:
+    """A plain, YAML-safe dict of a config (tuples as lists)."""
+    def plain(v):
+        if dataclasses.is_dataclass(v):
+            return {f.name: plain(getattr(v, f.name)) for f in dataclasses.fields(v)}
+        if isinstance(v, tuple):
+            return [plain(x) for x in v]
+        return v
+    return plain(config)
+
+
+def save_config(path: str | os.PathLike, config) -> Path:
+    """Write the resolved config as YAML, atomically."""
+    text = yaml.safe_dump(config_to_dict(config), sort_keys=False)
+    return atomic_write_bytes(path, text.encode())
