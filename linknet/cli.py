@@ -52,6 +52,39 @@ def _cmd_import_labelme(args) -> int:
     return 0
 
 
+def _cmd_recognize(args) -> int:
+    from tqdm import tqdm
+
+    from linknet.pipeline import load_model
+    from linknet.recognize import recognize_file, shipped_checkpoint
+
+    ckpt = Path(args.checkpoint) if args.checkpoint else shipped_checkpoint(args.style)
+    model = load_model(ckpt)
+    failed = 0
+    for path in tqdm(args.images, desc="recognize", unit="image", disable=len(args.images) < 2):
+        try:
+            data = recognize_file(model, path, args.out, seed=args.seed)
+        except LinknetError as e:
+            failed += 1
+            tqdm.write(f"linknet: error: {e}", file=sys.stderr)
+            continue
+        top = data["solutions"][0]
+        name = Path(path).stem
+        tqdm.write(f"{path}: {len(top['joints'])} joints, {len(top['bodies'])} bodies, "
+                   f"ground {top['ground']} -> {Path(args.out) / (name + '.json')}")
+        if args.animate:
+            from linknet.animate import animate_file
+
+            try:
+                gif = animate_file(Path(args.out) / f"{name}.json", Path(args.out) / f"{name}.gif",
+                                   crank=args.crank)
+                tqdm.write(f"{path}: animation -> {gif}")
+            except LinknetError as e:
+                failed += 1
+                tqdm.write(f"linknet: error: {e}", file=sys.stderr)
+    return 1 if failed else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="linknet", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -75,6 +108,17 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("files", nargs="+")
     m.add_argument("--out", required=True)
     m.set_defaults(func=_cmd_import_labelme)
+
+    r = sub.add_parser("recognize", help="recognize linkages in images (SPEC section 2 JSON + overlay PNG)")
+    r.add_argument("images", nargs="+")
+    r.add_argument("--out", required=True)
+    r.add_argument("--checkpoint", default=None, help="a model from train.py (default: the shipped one)")
+    r.add_argument("--style", choices=["textbook", "sketch"], default="textbook",
+                   help="which shipped model to use when no checkpoint is given")
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--animate", action="store_true", help="also write NAME.gif and NAME.csv of the motion")
+    r.add_argument("--crank", default=None, help="driving crank as 'G,M' (ground pivot, moving joint)")
+    r.set_defaults(func=_cmd_recognize)
     return p
 
 

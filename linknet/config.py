@@ -115,10 +115,11 @@ class OptimizerConfig:
 class TrainConfig:
     """Where training writes its checkpoint and TensorBoard logs."""
 
-    out: str = "runs/textbook"
-    checkpoint: str = "model.pt"
+    out: str = "runs/textbook"      # TensorBoard logs and the resolved config
+    checkpoint: str = ""            # the model file; empty: OUT/model.pt
     seed: int = 0
-    threads: int = 0  # 0: torch's default
+    threads: int = 0                # torch threads; 0: torch's default
+    validate: bool = True           # PR curves on the split's test subsets after training
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,19 @@
+# Hand-drawn sketches (the paper's MECHS250 stand-in): 25 sketchers, 3 held out for validation.
+# Produces the shipped model linknet/models/sketch.pt:
+#   python train.py --config configs/sketch.yaml
+data:
+  split: sketch
+  seed: 0
+joints:
+  method: csvm
+  foreground: true
+foreground:
+  fill_holes: true   # section 5.1.2: filling holes helps on sketches
+bodies:
+  method: svm4
+optimizer:
+  constraints: graph
+train:
+  out: runs/sketch
+  checkpoint: linknet/models/sketch.pt
+  seed: 0
