@@ -43,6 +43,9 @@ class GeneratorConfig:
     min_joint_distance: float = 24.0  # px at 800 x 600
     margin: float = 40.0              # px between the mechanism and the image border
     partial_mechanism_prob: float = 0.2
+    extra_point_prob: float = 0.3     # a coupler tracer point drawn like a pin
+    min_plate_aspect: float = 0.08    # triangle area / longest side^2 of every plate's joints
+    sweep_degrees: float = 10.0       # the crank moves at least this far both ways when drawn
 
 
 @dataclass(frozen=True)
