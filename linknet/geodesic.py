@@ -1,0 +1,194 @@
+"""Normalized geodesic time and distance between candidate joints (section 5.2, Eq. 1-4).
+
+These are the two image features of the body detector g2. The grey image is a landscape whose
+height is the pixel intensity (0 = ink, 1 = white paper); joints on one rigid body are usually
+joined by a cheap path along the ink of that body.
+
+Conventions (the paper leaves them open; these are the choices made here):
+
+* **Path cost.** Minimum-cost paths on the 8-connected pixel grid with scikit-image's
+  :class:`~skimage.graph.MCP_Geometric`: a step between neighbours ``a`` and ``b`` costs
+  ``(I_a + I_b) / 2`` times the step length (1 or sqrt 2). For unit steps this is exactly Eq. 2
+  (half weight at both ends, full weight inside); diagonal steps are weighted by their length,
+  so a path through white costs its geometric length.
+* **Intensity floor.** Costs are ``max(I, intensity_floor)`` (default 0.02): with raw intensities
+  a path along black ink is free, every wandering ink path ties with the direct one and the
+  path length of Eq. 3 is undefined. With the floor, ink is 50 times cheaper than paper and the
+  shortest of the cheap paths wins.
+* **Normalized geodesic time** (Eq. 1-2 text): ``t_g(p, q)`` divided by the cost of the
+  worst case, a line of white pixels from ``p`` to ``q``. On the 8-connected grid the cheapest
+  all-white path costs the octile distance ``max(dx, dy) + (sqrt 2 - 1) min(dx, dy)``, so the
+  value is exactly 1 on blank paper, in ``[intensity_floor, 1]`` always, and independent of the
+  direction of the pair.
+* **Normalized geodesic distance** (Eq. 3-4): the straight-line length between ``p`` and ``q``
+  over the geometric length ``L(P)`` (sum of step lengths) of the minimum-time path. The
+  straight-line length is measured on the same grid (the octile distance, the length of the
+  straightest 8-connected path) so that a straight path scores exactly 1 at any angle; the
+  Euclidean numerator of Eq. 4 would cap a straight bar at 22.5 degrees at 0.92.
+* Two joints on the same pixel get time ``max(I, floor)`` of that pixel and distance 1 (the
+  limits of a vanishing path).
+
+Bounded search (what makes 20 joints cost well under a second instead of ~4 s for one full-image
+MCP per joint, :func:`geodesic_features_reference`):
+
+1. The image is cropped to the bounding box of the joints plus ``margin``.
+2. Every pair is computed once (time and length are symmetric), from the lower-indexed joint,
+   and each single-source search stops as soon as all its targets are reached
+   (``find_costs(..., find_all_ends=True)``).
+3. *Near* pairs (closer than ``near_radius``), where one pixel matters, are searched on the full
+   grid; *far* pairs on a grid ``scale`` times coarser, made by
+   min-pooling so thin ink lines stay connected and dark. ``scale=1`` (or a huge
+   ``near_radius``) gives the exact full-resolution values on the crop.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from skimage.graph import MCP_Geometric
+from skimage.measure import block_reduce
+
+INTENSITY_FLOOR = 0.02
+SQRT2_MINUS_1 = math.sqrt(2.0) - 1.0
+
+
+def octile_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Length of the straightest 8-connected path between pixels ``a`` and ``b`` (``(..., 2)``)."""
+    d = np.abs(np.asarray(a, np.float64) - np.asarray(b, np.float64))
+    return d.max(axis=-1) + SQRT2_MINUS_1 * d.min(axis=-1)
+
+
+def _cost_image(grey: np.ndarray, intensity_floor: float) -> np.ndarray:
+    grey = np.asarray(grey)
+    if grey.ndim != 2:
+        raise ValueError(f"geodesic features need a grey (H, W) image, got shape {grey.shape}")
+    return np.maximum(np.clip(grey.astype(np.float64), 0.0, 1.0), intensity_floor)
+
+
+def _pixels(joints: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """Joint ``(x, y)`` -> ``(row, col)`` of the nearest pixel inside the image, ``(K, 2)`` int."""
+    xy = np.asarray(joints, np.float64).reshape(-1, 2)
+    rc = np.round(xy[:, ::-1]).astype(np.int64)
+    return np.clip(rc, 0, np.array(shape) - 1)
+
+
+def _path_length(path: list) -> float:
+    p = np.asarray(path, np.float64)
+    return float(np.sqrt((np.diff(p, axis=0) ** 2).sum(axis=1)).sum()) if len(p) > 1 else 0.0
+
+
+def _single_source(mcp: MCP_Geometric, start, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Geodesic time and minimum-time path length from ``start`` to every pixel of ``ends``."""
+    costs, _ = mcp.find_costs([tuple(start)], [tuple(e) for e in ends], find_all_ends=True)
+    times = costs[ends[:, 0], ends[:, 1]]
+    lengths = np.array([_path_length(mcp.traceback(tuple(e))) for e in ends])
+    return times, lengths
+
+
+def _normalize(time: np.ndarray, length: np.ndarray, rc: np.ndarray, cost: np.ndarray,
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. 1-2 and 3-4 normalisation of raw times and lengths ``(K, K)`` between pixels ``rc``."""
+    straight = octile_distance(rc[:, None, :], rc[None, :, :])
+    same = straight == 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(same, cost[rc[:, 0], rc[:, 1]][:, None], time / straight)
+        d = np.where(same, 1.0, straight / length)
+    np.fill_diagonal(t, 0.0)
+    np.fill_diagonal(d, 1.0)
+    return t, d
+
+
+def geodesic_features_reference(grey: np.ndarray, joints: np.ndarray,
+                                intensity_floor: float = INTENSITY_FLOOR) -> tuple[np.ndarray, np.ndarray]:
+    """The straightforward computation: one full-image MCP per joint, every pair both ways.
+
+    The definition :func:`geodesic_features` is checked against (and its benchmark reference).
+    Joint ``i``'s search gives row ``i``; the result is symmetrised (the two directions agree to
+    rounding).
+
+    Args:
+        grey: ``(H, W)`` intensities in [0, 1], 0 = ink.
+        joints: ``(K, 2)`` joint positions ``(x, y)`` in pixels.
+
+    Returns:
+        ``(time, distance)``, each ``(K, K)``: normalized geodesic time and distance.
+    """
+    cost = _cost_image(grey, intensity_floor)
+    rc = _pixels(joints, cost.shape)
+    k = len(rc)
+    time, length = np.zeros((k, k)), np.zeros((k, k))
+    for i in range(k):
+        mcp = MCP_Geometric(cost, fully_connected=True)
+        costs, _ = mcp.find_costs([tuple(rc[i])])
+        time[i] = costs[rc[:, 0], rc[:, 1]]
+        length[i] = [_path_length(mcp.traceback(tuple(e))) for e in rc]
+    time, length = (time + time.T) / 2, (length + length.T) / 2
+    return _normalize(time, length, rc, cost)
+
+
+def geodesic_features(grey: np.ndarray, joints: np.ndarray, *, scale: int = 2,
+                      near_radius: float | None = None, margin: float | None = None,
+                      intensity_floor: float = INTENSITY_FLOOR) -> tuple[np.ndarray, np.ndarray]:
+    """Normalized geodesic time (Eq. 1-2) and distance (Eq. 3-4) for every pair of joints.
+
+    The stages of the bounded search are listed in the module docstring.
+
+    Args:
+        grey: ``(H, W)`` intensities in [0, 1], 0 = ink.
+        joints: ``(K, 2)`` candidate joint positions ``(x, y)`` in pixels.
+        scale: the coarse grid's cell size in pixels for far pairs (1: everything at full
+            resolution).
+        near_radius: pairs closer than this (pixels) are searched at full resolution; default
+            7.5 % of the image diagonal (75 px at 800 x 600).
+        margin: the crop around the joints' bounding box, pixels; default 5 % of the image
+            diagonal.
+        intensity_floor: the cost of black ink (see the module docstring).
+
+    Returns:
+        ``(time, distance)``, each ``(K, K)`` symmetric: normalized geodesic time in
+        ``[intensity_floor, 1]`` (low: a cheap ink path joins the pair) and normalized geodesic
+        distance in ``(0, 1]`` (high: the cheapest path is nearly straight). The diagonal holds
+        time 0 and distance 1.
+    """
+    cost = _cost_image(grey, intensity_floor)
+    h, w = cost.shape
+    diagonal = math.hypot(h, w)
+    near_radius = 0.075 * diagonal if near_radius is None else float(near_radius)
+    margin = 0.05 * diagonal if margin is None else float(margin)
+    scale = max(int(scale), 1)
+    rc = _pixels(joints, cost.shape)
+    k = len(rc)
+    time, length = np.zeros((k, k)), np.zeros((k, k))
+    if k < 2:
+        return _normalize(time, length, rc, cost)
+    pad = int(math.ceil(margin))
+    lo = np.maximum(rc.min(axis=0) - pad, 0)
+    hi = np.minimum(rc.max(axis=0) + pad + 1, (h, w))
+    crop = cost[lo[0]:hi[0], lo[1]:hi[1]]
+    local = rc - lo
+    euclid = np.linalg.norm((rc[:, None, :] - rc[None, :, :]).astype(np.float64), axis=2)
+    near = euclid < near_radius if scale > 1 else np.ones((k, k), bool)
+
+    # Near pairs: full resolution on the whole crop (a cheap ink detour may wander far from the
+    # pair, so no smaller window is safe); the early stop keeps each search small.
+    full = MCP_Geometric(crop, fully_connected=True)
+    for i in range(k - 1):
+        js = np.nonzero(near[i, i + 1:])[0] + i + 1
+        if len(js):
+            time[i, js], length[i, js] = _single_source(full, local[i], local[js])
+    t_near, d_near = _normalize(time + time.T, length + length.T, rc, cost)
+    if scale == 1 or near.all():
+        return t_near, d_near
+
+    # Far pairs: a min-pooled coarse grid keeps every ink line dark and connected.
+    coarse = block_reduce(crop, (scale, scale), np.min, cval=1.0)
+    crc = np.minimum(local // scale, np.array(coarse.shape) - 1)
+    mcp = MCP_Geometric(coarse, fully_connected=True)
+    time[:], length[:] = 0.0, 0.0
+    for i in range(k - 1):
+        js = np.nonzero(~near[i, i + 1:])[0] + i + 1
+        if len(js):
+            time[i, js], length[i, js] = _single_source(mcp, crc[i], crc[js])
+    t_far, d_far = _normalize(time + time.T, length + length.T, crc, coarse)
+    return np.where(near, t_near, t_far), np.where(near, d_near, d_far)

@@ -1,0 +1,111 @@
+import math
+
+import numpy as np
+import pytest
+from PIL import Image, ImageDraw
+
+from linknet.geodesic import (INTENSITY_FLOOR, geodesic_features, geodesic_features_reference,
+                              octile_distance)
+
+
+def draw_toy_linkage(seed: int, width: int = 400, height: int = 300, false_joints: int = 4):
+    """A grey figure of bars and pins: (grey (H, W), joints (N, 2), edges, candidates (N+F, 2)).
+
+    A four-bar with a ternary coupler and a dyad, pins drawn as rings (white inside, as textbooks
+    draw them), two hatched ground symbols and a caption; ``false_joints`` random points follow the
+    true joints in ``candidates``.
+    """
+    rng = np.random.default_rng(seed)
+    sx, sy = width / 800, height / 600
+    joints = np.array([[200, 420], [560, 430], [260, 250], [520, 220], [390, 150], [650, 300],
+                       [420, 330]], float)
+    joints = (joints + rng.uniform(-20, 20, joints.shape)) * [sx, sy]
+    edges = [(0, 2), (2, 3), (1, 3), (2, 4), (3, 4), (3, 5), (5, 6), (1, 6)]
+    img = Image.new("L", (width, height), 255)
+    draw = ImageDraw.Draw(img)
+    r = max(3.0, 6 * sx)
+    for i, j in edges:
+        draw.line([tuple(joints[i]), tuple(joints[j])], fill=0, width=max(2, round(3 * sx)))
+    for x, y in joints:
+        draw.ellipse([x - r, y - r, x + r, y + r], outline=0, fill=255, width=2)
+    for x, y in joints[:2]:
+        draw.line([(x - 4 * r, y + 2.5 * r), (x + 4 * r, y + 2.5 * r)], fill=0, width=2)
+        for t in np.arange(-4 * r, 4 * r, 1.3 * r):
+            draw.line([(x + t, y + 2.5 * r), (x + t - r, y + 4 * r)], fill=0, width=1)
+    draw.text((20 * sx, 30 * sy), "Fig. 1 four-bar", fill=0)
+    grey = np.asarray(img, np.float32) / 255.0
+    false = rng.uniform([0.1 * width, 0.1 * height], [0.9 * width, 0.9 * height], (false_joints, 2))
+    return grey, joints, edges, np.concatenate([joints, false])
+
+
+def test_blank_paper_is_the_worst_case():
+    grey = np.ones((60, 80), np.float32)
+    joints = np.array([[5.0, 5.0], [70.0, 5.0], [70.0, 50.0], [30.0, 40.0]])
+    for scale in (1, 2):
+        t, d = geodesic_features(grey, joints, scale=scale, near_radius=30)
+        off = ~np.eye(4, dtype=bool)
+        np.testing.assert_allclose(t[off], 1.0, atol=1e-12)
+        np.testing.assert_allclose(d[off], 1.0, atol=1e-12)
+        np.testing.assert_array_equal(np.diag(t), 0.0)
+        np.testing.assert_array_equal(np.diag(d), 1.0)
+
+
+def test_ink_line_costs_the_floor_and_a_bent_path_has_low_distance():
+    grey = np.ones((50, 60), np.float32)
+    grey[10, 5:56] = 0.0          # a straight bar from (5, 10) to (55, 10)
+    grey[10:41, 55] = 0.0         # bent down to (55, 40)
+    joints = np.array([[5.0, 10.0], [55.0, 10.0], [55.0, 40.0]])
+    t, d = geodesic_features(grey, joints, scale=1)
+    assert t[0, 1] == pytest.approx(INTENSITY_FLOOR)
+    assert d[0, 1] == pytest.approx(1.0)
+    # Along the L (50 + 30 px of ink, one diagonal step cutting the corner); straight across
+    # white would cost the octile distance.
+    along = 78 + math.sqrt(2)
+    assert t[0, 2] == pytest.approx(INTENSITY_FLOOR * along / octile_distance([5, 10], [55, 40]))
+    assert d[0, 2] == pytest.approx(octile_distance([5, 10], [55, 40]) / along)
+
+
+def test_exact_mode_equals_one_full_image_search_per_joint():
+    grey, _, _, cands = draw_toy_linkage(0, 300, 225, false_joints=3)
+    t_ref, d_ref = geodesic_features_reference(grey, cands)
+    t, d = geodesic_features(grey, cands, scale=1)
+    np.testing.assert_allclose(t, t_ref, atol=1e-9)
+    np.testing.assert_allclose(d, d_ref, atol=1e-9)
+    np.testing.assert_array_equal(t, t.T)
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_bounded_search_stays_within_tolerance_of_the_reference(seed):
+    """The stated tolerance: |dt| <= 0.06 on every pair; |dd| <= 0.05 on 95 % of pairs.
+
+    The distance is the length of an argmin path: where two routes nearly tie, the coarse grid
+    may take the other one, so a few pairs can differ more.
+    """
+    grey, _, _, cands = draw_toy_linkage(seed, 400, 300, false_joints=5)
+    t_ref, d_ref = geodesic_features_reference(grey, cands)
+    t, d = geodesic_features(grey, cands)
+    iu = np.triu_indices(len(cands), 1)
+    assert np.abs(t - t_ref)[iu].max() <= 0.06
+    assert np.quantile(np.abs(d - d_ref)[iu], 0.95) <= 0.05
+
+
+def test_true_connections_are_cheaper_and_straighter_than_false_ones():
+    grey, joints, edges, _ = draw_toy_linkage(3, 400, 300, false_joints=0)
+    t, d = geodesic_features(grey, joints)
+    true = np.zeros(t.shape, bool)
+    for i, j in edges:
+        true[i, j] = true[j, i] = True
+    false = ~true & ~np.eye(len(joints), dtype=bool)
+    assert t[true].mean() < t[false].mean()
+    assert d[true].mean() > d[false].mean() + 0.1
+
+
+def test_degenerate_inputs():
+    grey = np.ones((20, 20))
+    t, d = geodesic_features(grey, np.zeros((1, 2)))
+    assert t.shape == d.shape == (1, 1)
+    t, d = geodesic_features(grey, np.array([[3.0, 3.0], [3.2, 2.9]]))  # same pixel
+    assert t[0, 1] == 1.0 and d[0, 1] == 1.0
+    with pytest.raises(ValueError, match="grey"):
+        geodesic_features(np.ones((4, 4, 3)), np.zeros((2, 2)))
+    assert math.isclose(float(octile_distance([0, 0], [3, 4])), 4 + 3 * (math.sqrt(2) - 1))
