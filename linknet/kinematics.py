@@ -61,10 +61,12 @@ class LoopClosure:
         self._inv2l = 1.0 / (2.0 * np.maximum(self.lengths, 1e-300))
         ci, cj = column[self.ei], column[self.ej]
         rows = np.arange(len(self.ei))
-        # Scatter pattern of the Jacobian: rows of edges with a free first / second end.
-        self._ri, self._ci = rows[ci >= 0], ci[ci >= 0]
-        self._rj, self._cj = rows[cj >= 0], cj[cj >= 0]
+        # Flat positions of the Jacobian's non-zeros (x and y of each free end), filled at once.
+        width = 2 * len(self.free)
         self._mi, self._mj = ci >= 0, cj >= 0
+        ri, rj = rows[self._mi] * width, rows[self._mj] * width
+        self._flat = np.concatenate([ri + 2 * ci[self._mi], ri + 2 * ci[self._mi] + 1,
+                                     rj + 2 * cj[self._mj], rj + 2 * cj[self._mj] + 1])
         self.scale = float(self.lengths.max()) if len(self.lengths) else 1.0
 
     @property
@@ -86,11 +88,10 @@ class LoopClosure:
     def jacobian(self, positions: np.ndarray) -> np.ndarray:
         """``(E', 2F)`` derivative of the residuals with respect to the free coordinates."""
         d = (positions[self.ei] - positions[self.ej]) * (2.0 * self._inv2l)[:, None]
-        jac = np.zeros((len(self.ei), self.num_unknowns))
-        jac[self._ri, 2 * self._ci] = d[self._mi, 0]
-        jac[self._ri, 2 * self._ci + 1] = d[self._mi, 1]
-        jac[self._rj, 2 * self._cj] = -d[self._mj, 0]
-        jac[self._rj, 2 * self._cj + 1] = -d[self._mj, 1]
+        jac = np.zeros(len(self.ei) * self.num_unknowns)
+        jac[self._flat] = np.concatenate([d[self._mi, 0], d[self._mi, 1],
+                                          -d[self._mj, 0], -d[self._mj, 1]])
+        jac = jac.reshape(len(self.ei), self.num_unknowns)
         return jac
 
     def solve(self, positions: np.ndarray, tol: float | None = None, max_iter: int = 30):
@@ -303,7 +304,10 @@ class _CrankDrive:
         d = (pos[s.ei] - pos[s.ej]) * (2.0 * s._inv2l)[:, None]
         r_theta = np.where(self._tip_i, d @ dm, 0.0) - np.where(self._tip_j, d @ dm, 0.0)
         jac = s.jacobian(pos)
-        step, *_ = np.linalg.lstsq(jac, -r_theta, rcond=None)
+        try:
+            step = np.linalg.solve(jac.T @ jac, -(jac.T @ r_theta))
+        except np.linalg.LinAlgError:  # at a singular pose: the least-norm velocity
+            step = np.linalg.lstsq(jac, -r_theta, rcond=None)[0]
         return step.reshape(-1, 2)
 
 
@@ -321,7 +325,7 @@ def _sweep(drive: _CrankDrive, pos0, theta0, direction, grid, limit, min_step, s
     h = grid
     end = theta0 + direction * limit
     k_next = 1
-    tol = 1e-11 * scale
+    tol = 1e-10 * scale
     while direction * (end - theta) > 1e-12:
         target = theta0 + direction * k_next * grid
         step = min(h, direction * (target - theta))
@@ -336,7 +340,7 @@ def _sweep(drive: _CrankDrive, pos0, theta0, direction, grid, limit, min_step, s
             moved = np.abs(trial[free] - pos[free]).max(initial=0.0)
             corrected = np.abs(trial[free] - predicted).max(initial=0.0)
             # A corrector that travels as far as the step itself has jumped to another branch.
-            ok = corrected <= 0.25 * moved + 1e-7 * scale and moved <= 0.2 * scale
+            ok = corrected <= 0.5 * moved + 2e-3 * scale and moved <= 0.2 * scale
         if not ok:
             h = step * 0.5
             if h < min_step:

@@ -365,18 +365,18 @@ def _family_stephenson3(rng):
     ternary T2 = C b1 b2 hangs on the crank and on T1 through two binaries a1-b1, a2-b2.
     """
     draft = _Draft()
+    w = rng.uniform(0.9, 1.3)
     g1 = draft.joint([0.0, 0.0], ground=True)
-    g2 = draft.joint([rng.uniform(0.9, 1.3), rng.uniform(-0.15, 0.15)], ground=True)
-    r = rng.uniform(0.2, 0.35)
-    c = draft.joint(draft.p(g2) + r * _unit(rng.uniform(0, 2 * np.pi)))
-    # T1 stands up from G1; T2 floats above, between the pivots.
-    base = rng.uniform(np.radians(60), np.radians(120))
-    a1 = draft.joint(_unit(base + rng.uniform(0.25, 0.6)) * rng.uniform(0.45, 0.8))
-    a2 = draft.joint(_unit(base - rng.uniform(0.25, 0.6)) * rng.uniform(0.5, 0.9))
-    top = np.array([rng.uniform(0.3, 0.9), rng.uniform(0.9, 1.4)])
-    b1 = draft.joint(top + rng.normal(0, 0.12, 2))
-    b2 = draft.joint(draft.p(c) + (top - draft.p(c)) * rng.uniform(0.45, 0.7)
-                     + rng.normal(0, 0.1, 2))
+    g2 = draft.joint([w, rng.uniform(-0.15, 0.15)], ground=True)
+    c = draft.joint(draft.p(g2) + rng.uniform(0.2, 0.35) * _unit(rng.uniform(0, 2 * np.pi)))
+    # T1 stands on G1 (a1 high, a2 low and forward); T2 rides the crank, b1 high, b2 towards a2,
+    # so the two binaries a1-b1 and a2-b2 run across like the couplers of a four-bar.
+    rho1 = rng.uniform(0.7, 1.0)
+    a1 = draft.joint(_unit(np.radians(rng.uniform(80, 110))) * rho1)
+    a2 = draft.joint(_unit(np.radians(rng.uniform(25, 55))) * rng.uniform(0.35, 0.6))
+    b1 = draft.joint([w * rng.uniform(0.55, 0.9), rho1 * rng.uniform(0.9, 1.2)])
+    b2 = draft.joint(draft.p(a2) + (draft.p(c) - draft.p(a2)) * rng.uniform(0.45, 0.7)
+                     + [0.0, rng.uniform(0.15, 0.35)])
     draft.body(g2, c)
     draft.body(g1, a1, a2)
     draft.body(c, b1, b2)
@@ -408,7 +408,7 @@ def _family_eightbar_triad(rng):
     centre = (draft.p(p) + draft.p(q)) / 2 + rng.normal(0, 0.15, 2) * size
     g = _ground_near(rng, draft, q)
     anchors = [p, q, g]
-    offsets = rng.uniform(0.18, 0.3) * size
+    offsets = rng.uniform(0.25, 0.4) * size
     tri = []
     for k, anchor in enumerate(anchors):
         direction = draft.p(anchor) - centre
@@ -430,9 +430,9 @@ _JANSEN = dict(a=38.0, b=41.5, c=39.3, d=40.1, e=55.8, f=39.4, g=36.7, h=65.7, i
 
 
 def _family_jansen(rng):
-    """Jansen's leg (eight links) with the holy numbers perturbed by a few percent; the foot is
+    """Jansen's leg (eight links) with the holy numbers perturbed by 2 percent; the foot is
     an extra point on the foot triangle."""
-    n = {k: v * rng.uniform(0.96, 1.04) for k, v in _JANSEN.items()}
+    n = {k: v * rng.uniform(0.98, 1.02) for k, v in _JANSEN.items()}
     draft = _Draft()
     o = draft.joint([0.0, 0.0], ground=True)
     a = draft.joint([-n["a"], -n["l"]], ground=True)
@@ -440,7 +440,7 @@ def _family_jansen(rng):
     pa, pm = draft.p(a), draft.p(m)
     b = draft.joint(_circle_intersection(pm, n["j"], pa, n["b"], -1))      # upper joint
     c = draft.joint(_circle_intersection(pm, n["k"], pa, n["c"], 1))       # lower joint
-    d = draft.joint(_circle_intersection(draft.p(b), n["d"], pa, n["e"], -1))  # on the plate
+    d = draft.joint(_circle_intersection(draft.p(b), n["e"], pa, n["d"], -1))  # on the plate
     e = draft.joint(_circle_intersection(draft.p(d), n["f"], draft.p(c), n["g"], -1))
     foot = _circle_intersection(draft.p(e), n["h"], draft.p(c), n["i"], -1)
     draft.body(o, m)
@@ -456,34 +456,28 @@ def _family_jansen(rng):
 
 
 def _family_klann(rng):
-    """Klann's leg: a Stephenson six-bar, ternary frame; the coupler plate drives the leg, which
-    swings on a grounded rocker; the foot is an extra point at the end of the leg."""
-    draft = _Draft()
-    o = draft.joint([0.0, 0.0], ground=True)
-    a1 = draft.joint([rng.uniform(-1.1, -0.8), rng.uniform(0.25, 0.5)], ground=True)
-    a2 = draft.joint([rng.uniform(-0.7, -0.45), rng.uniform(0.75, 1.0)], ground=True)
-    m = draft.joint(_unit(rng.uniform(0, 2 * np.pi)) * rng.uniform(0.22, 0.3))
-    b = draft.joint(_circle_intersection(draft.p(m), rng.uniform(0.85, 1.05), draft.p(a1),
-                                         rng.uniform(0.4, 0.55), -1))
-    # The coupler plate's third joint sits forward of and above the crank.
-    pm, pb = draft.p(m), draft.p(b)
-    u = (pm - pb) / np.hypot(*(pm - pb))
-    nrm = np.array([-u[1], u[0]])
-    c = draft.joint(pm + u * rng.uniform(0.1, 0.35) + nrm * rng.uniform(0.35, 0.6))
-    d = draft.joint(_circle_intersection(draft.p(c), rng.uniform(0.6, 0.8), draft.p(a2),
-                                         rng.uniform(0.45, 0.6), 1))
-    draft.body(o, m)
-    draft.body(m, b, c)
-    draft.body(a1, b)
-    draft.body(a2, d)
-    leg = draft.body(d, c)
-    pc, pd = draft.p(c), draft.p(d)
-    v = (pc - pd) / np.hypot(*(pc - pd))
-    spin = rng.uniform(-0.5, -0.2)
+    """Klann's leg: a Stephenson six-bar with a ternary frame. A crank-rocker four-bar whose
+    rocker pivot sits up and behind the crank drives, through a coupler plate, the leg, which
+    swings on a grounded rocker above; the foot is an extra point at the end of the leg."""
+    draft, f = _fourbar(rng, "crank-rocker")
+    # Turn the four-bar so that the rocker pivot is up and behind the crank.
+    spin = np.radians(rng.uniform(140, 170))
     rot = np.array([[np.cos(spin), -np.sin(spin)], [np.sin(spin), np.cos(spin)]])
-    foot = pc + rot @ v * rng.uniform(1.0, 1.5)
+    draft.points = [rot @ p for p in draft.points]
+    c = _point_on_body(rng, draft, f["coupler"], lo=0.3, hi=0.7)
+    if draft.p(c)[1] > min(draft.p(f["A"])[1], draft.p(f["B"])[1]):
+        raise _Reject  # the leg's top joint hangs below the coupler
+    size = draft.size
+    top = draft.p(c) + _unit(np.radians(rng.uniform(75, 105))) * rng.uniform(0.9, 1.3) * size
+    a2 = draft.joint(top, ground=True)
+    knee = _dyad(rng, draft, c, a2, lo=0.5, hi=0.9, away=False)
+    leg = draft.bodies_of(knee)[0]  # the binary c-knee, first made by _dyad
+    pc, pk = draft.p(c), draft.p(knee)
+    v = (pc - pk) / np.hypot(*(pc - pk))
+    bend = rng.uniform(-0.35, 0.35)
+    foot = pc + np.array([[np.cos(bend), -np.sin(bend)], [np.sin(bend), np.cos(bend)]]) @ v \
+        * rng.uniform(0.7, 1.2) * np.hypot(*(pc - pk))
     draft.extra.append((foot, leg))
-    draft.crank = (o, m)
     return draft
 
 
@@ -533,7 +527,7 @@ _BUILDERS = {
 # ---------------------------------------------------------------------------------------------
 # Checks and placement.
 
-def _check_draft(draft: _Draft, family: str, min_aspect: float, sweep: float) -> Linkage:
+def _check_draft(draft: _Draft, min_aspect: float) -> Linkage:
     """The draft's linkage, or :class:`_Reject` where it is not a valid 1-DOF mechanism."""
     lk = draft.linkage()
     if {tuple(sorted(b)) for b in draft.bodies} != set(lk.bodies):
@@ -545,15 +539,21 @@ def _check_draft(draft: _Draft, family: str, min_aspect: float, sweep: float) ->
                 raise _Reject
     if lk.mobility() != 1 or kinematic_dof(lk) != 1:
         raise _Reject
-    # The crank must move both ways from the drawn pose (not drawn at a dead point or lock-up);
-    # four-bars are assembled inside their class's range already.
-    if sweep > 0 and not family.startswith("fourbar"):
-        motion = simulate(lk, draft.crank, steps=72, span=sweep)
-        lo, hi = motion.range or (0.0, 0.0)
-        theta0 = motion.angles[motion.drawn_index]
-        if not motion.moving or hi - theta0 < 0.999 * sweep or theta0 - lo < 0.999 * sweep:
-            raise _Reject
     return lk
+
+
+def _check_sweep(lk: Linkage, crank, sweep: float) -> None:
+    """The crank moves ``sweep`` radians both ways from the drawn pose (the drawing is not at a
+    dead point or lock-up), or :class:`_Reject`."""
+    if sweep <= 0:
+        return
+    motion = simulate(lk, crank, steps=72, span=sweep)
+    if not motion.moving:
+        raise _Reject
+    lo, hi = motion.range
+    theta0 = motion.angles[motion.drawn_index]
+    if hi - theta0 < 0.999 * sweep or theta0 - lo < 0.999 * sweep:
+        raise _Reject
 
 
 def _segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -606,7 +606,7 @@ def _placement(rng, pts: np.ndarray, box, min_distance, mirror=True, tilt=True,
     flip = np.diag([-1.0 if (mirror and rng.random() < 0.5) else 1.0, -1.0])  # y up -> y down
     if not tilt:
         angle = 0.0
-    elif rng.random() < 0.8:
+    elif rng.random() < 0.88:
         angle = rng.normal(0.0, np.radians(8))
     else:
         angle = rng.uniform(-np.pi, np.pi)
@@ -747,17 +747,20 @@ def random_mechanism(rng: np.random.Generator, width: int = 800, height: int = 6
             draft = _BUILDERS[fam](rng)
             if not draft.extra and rng.random() < extra_point_prob:
                 _add_tracer(rng, draft)
-            lk = _check_draft(draft, fam, min_plate_aspect, sweep)
+            lk = _check_draft(draft, min_plate_aspect)
             extra = np.asarray([p for p, _ in draft.extra]).reshape(-1, 2)
             pts = np.concatenate([lk.joints, extra])
             m = _placement(rng, pts, box, min_joint_distance,
                            tilt=fam not in ("jansen", "klann") or rng.random() < 0.5)
+            placed = lk.transformed(m)
+            extra_px = _apply(m, extra) if len(extra) else np.zeros((0, 2))
+            if not _spacing_ok(placed.joints, placed.edges, extra_px, min_joint_distance,
+                               min_joint_distance / 2):
+                raise _Reject
+            # Four-bars are assembled inside their class's range already.
+            if not fam.startswith("fourbar"):
+                _check_sweep(placed, draft.crank, sweep)
         except _Reject:
-            continue
-        placed = lk.transformed(m)
-        extra_px = _apply(m, extra) if len(extra) else np.zeros((0, 2))
-        if not _spacing_ok(placed.joints, placed.edges, extra_px, min_joint_distance,
-                           min_joint_distance / 2):
             continue
         partial = None
         if partial_box is not None:
