@@ -1,0 +1,660 @@
+"""Structure optimization h3 (section 5.3): NSGA-II over sub-graphs of the candidate graph.
+
+The stages, in the paper's order:
+
+1. Genotype (Figure 9): N joint bits, then N(N-1)/2 edge bits, the upper triangle of the
+   adjacency matrix row by row. Bits of pairs the body detector did not propose are carried but
+   never count.
+2. Masking (5.3.1): for fitness an edge counts only when its gene and both joint genes are on and
+   the pair is a candidate connection; a joint counts only when a counted edge touches it.
+   Crossover and mutation act on the unmasked bits.
+3. Objectives (5.3.2), all minimised: ``f1 = -joint_likelihood`` (Eq. 5), ``f2 =
+   -connection_likelihood`` (Eq. 6), ``f3 = residual_joints``, ``f4 = residual_connections`` (mean
+   confidence of the candidates left unused; 0 when none is left), ``f5 = -feasibility`` (the
+   fraction of the four mechanical constraints of :mod:`linknet.constraints` satisfied). An
+   individual with no counted edge gets the worst value of every objective (0, 0, 1, 1, 0), so it
+   is weakly dominated by every other individual and never preferred.
+4. NSGA-II with the parameters of Table 2 (population 200 N, as many offspring, 20 generations,
+   uniform crossover 0.9, bit-flip mutation 0.1 per gene, tournaments of 0.02 of the population
+   won by lower front rank then larger crowding distance), ``runs`` independent runs with
+   recorded seeds. Two engines: ``fast`` (one batched numpy loop around pymoo's own
+   non-dominated sorting and crowding distance, the population evaluated at once, repeated
+   phenotypes evaluated once) and ``pymoo`` (stock ``pymoo.algorithms.moo.nsga2.NSGA2`` with the
+   same operators and objectives, the reference).
+5. Output: the distinct phenotypes (after masking) of the final first front, best first by the
+   ordering rule :data:`DEFAULT_ORDERING`, each a :class:`~linknet.candidates.Solution` with bodies
+   (maximal cliques) and inferred ground pivots (:func:`infer_ground`).
+
+Confidence normalisation. Detector confidences are SVM distances on any scale. Each family is
+mapped to [0, 1] by ``max(s, 0) / max_k max(s_k, 0)`` (per image; all ones when no confidence is
+positive). Because f1-f4 are averages, a positive rescaling of either family rescales the
+objective and leaves Pareto dominance, crowding distance (normalised by the front's range) and the
+ordering unchanged; dividing by the maximum only fixes the units in which the objectives are
+reported and summed by the ordering rule, so they do not depend on the detector's scale.
+Negative distances (rejected by the detector) count as zero evidence.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from linknet.candidates import OBJECTIVE_NAMES, Candidates, Solution
+from linknet.config import OptimizerConfig
+from linknet.constraints import GraphConstraintEvaluator, NaiveConstraintEvaluator, clique_matrices
+from linknet.errors import LinknetError
+from linknet.linkage import Linkage
+
+# ---------------------------------------------------------------------------------------------
+# 1-3. Genotype, masking, objectives
+
+
+def genotype_length(num_joints: int) -> int:
+    """``N + N (N - 1) / 2`` (Figure 9c)."""
+    return num_joints + num_joints * (num_joints - 1) // 2
+
+
+def edge_gene(num_joints: int, i, j):
+    """Gene index of the pair ``(i, j)``, ``i < j``: N plus its row-major upper-triangle index."""
+    i, j = np.asarray(i), np.asarray(j)
+    return num_joints + i * num_joints - i * (i + 1) // 2 + (j - i - 1)
+
+
+def normalised_confidence(values) -> np.ndarray:
+    """The module's rule: ``max(s, 0) / max(max(s, 0))``, all ones when no value is positive."""
+    s = np.clip(np.asarray(values, np.float64), 0.0, None)
+    top = s.max() if len(s) else 0.0
+    return s / top if top > 0 else np.ones_like(s)
+
+
+@dataclass(frozen=True, eq=False)
+class Phenotype:
+    """Masked individuals (section 5.3.1).
+
+    Shape: ``joint_on`` ``(P, N)`` (joint genes as stored), ``joint_used`` ``(P, N)`` (joints that
+    count), ``edge_present`` ``(P, M)`` (candidate connections that count), all bool.
+    """
+
+    joint_on: np.ndarray
+    joint_used: np.ndarray
+    edge_present: np.ndarray
+
+
+class StructureProblem:
+    """The five objectives of section 5.3.2 for one image's candidates, vectorised.
+
+    Args:
+        candidates: the joints and connections from the vision stages.
+        constraints: ``"graph"`` (GRAPH-THEORETIC) or ``"naive"`` (NAIVE) for f5.
+        min_joint_distance: the NAIVE constraint iv, in pixels.
+    """
+
+    def __init__(self, candidates: Candidates, constraints: str = "graph",
+                 min_joint_distance: float = 20.0):
+        if candidates.num_joints < 2 or len(candidates.edges) == 0:
+            raise LinknetError("the optimizer needs at least two candidate joints and one "
+                               "candidate connection")
+        self.candidates = candidates
+        self.num_joints = n = candidates.num_joints
+        self.edges = candidates.edges
+        self.n_var = genotype_length(n)
+        self.edge_genes = edge_gene(n, self.edges[:, 0], self.edges[:, 1])
+        self.joint_score = normalised_confidence(candidates.joint_confidence)
+        self.edge_score = normalised_confidence(candidates.edge_confidence)
+        # joint-edge incidence, to find the joints a set of counted edges touches
+        self.incidence = np.zeros((len(self.edges), n), np.float32)
+        self.incidence[np.arange(len(self.edges)), self.edges[:, 0]] = 1
+        self.incidence[np.arange(len(self.edges)), self.edges[:, 1]] = 1
+        self.constraints = constraints
+        if constraints == "graph":
+            self.graph = GraphConstraintEvaluator(n, self.edges)
+        elif constraints == "naive":
+            self.naive = NaiveConstraintEvaluator(candidates.joints, self.edges, min_joint_distance)
+        else:
+            raise LinknetError(f"unknown constraints {constraints!r} (expected 'graph' or 'naive')")
+        self.evaluations = 0
+        self.distinct_evaluations = 0
+
+    def phenotype(self, genes: np.ndarray) -> Phenotype:
+        """Masking of section 5.3.1. Shape: ``genes`` ``(P, L)`` bool."""
+        n, e = self.num_joints, self.edges
+        joint_on = genes[:, :n]
+        present = genes[:, self.edge_genes] & joint_on[:, e[:, 0]] & joint_on[:, e[:, 1]]
+        used = (present.astype(np.float32) @ self.incidence) > 0
+        return Phenotype(joint_on, used, present)
+
+    def fitness_bits(self, ph: Phenotype) -> np.ndarray:
+        """``(P, B)`` bool: the bits that determine an individual's fitness (its cache key)."""
+        if self.constraints == "graph":
+            return ph.edge_present
+        return np.concatenate([ph.edge_present, ph.joint_on], axis=1)
+
+    def evaluate(self, genes: np.ndarray) -> np.ndarray:
+        """``(P, 5)`` minimised objectives, each distinct phenotype evaluated once.
+
+        Shape: ``genes`` ``(P, L)`` bool.
+        """
+        genes = np.asarray(genes, bool)
+        ph = self.phenotype(genes)
+        first, inverse = unique_rows(self.fitness_bits(ph))
+        self.evaluations += len(genes)
+        self.distinct_evaluations += len(first)
+        sub = Phenotype(ph.joint_on[first], ph.joint_used[first], ph.edge_present[first])
+        return self._objectives(sub)[inverse.ravel()]
+
+    def _objectives(self, ph: Phenotype) -> np.ndarray:
+        used, present = ph.joint_used, ph.edge_present
+        uf, pf = used.astype(np.float64), present.astype(np.float64)
+        n_used, n_edges = uf.sum(1), pf.sum(1)
+        n_unused, n_left = self.num_joints - n_used, len(self.edges) - n_edges
+        with np.errstate(invalid="ignore", divide="ignore"):
+            f1 = -(uf @ self.joint_score) / n_used
+            f2 = -(pf @ self.edge_score) / n_edges
+            f3 = np.where(n_unused > 0, ((1 - uf) @ self.joint_score) / n_unused, 0.0)
+            f4 = np.where(n_left > 0, ((1 - pf) @ self.edge_score) / n_left, 0.0)
+        f5 = -self.satisfied(ph).mean(axis=1)
+        # rounded so that one phenotype scores exactly the same in batches of any shape
+        F = np.round(np.stack([f1, f2, f3, f4, f5], axis=1), 12)
+        F[n_edges == 0] = EMPTY_OBJECTIVES
+        return F
+
+    def satisfied(self, ph: Phenotype) -> np.ndarray:
+        """``(P, 4)`` bool: which mechanical constraints each masked individual satisfies."""
+        if self.constraints == "naive":
+            return self.naive(ph.joint_on, ph.joint_used, ph.edge_present)
+        p, n = ph.joint_used.shape
+        adjacency = np.zeros((p, n, n), np.float32)
+        e = self.edges
+        adjacency[:, e[:, 0], e[:, 1]] = ph.edge_present
+        adjacency[:, e[:, 1], e[:, 0]] = ph.edge_present
+        return self.graph(ph.joint_used, ph.edge_present, adjacency)
+
+
+def unique_rows(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(first, inverse)`` of the distinct rows of a 2-D array, rows in sorted order.
+
+    ``A[first]`` are the distinct rows and ``A[first][inverse] == A``. Bool rows are packed into
+    64-bit words first; rows are sorted with ``lexsort`` on their columns, which is far faster
+    than numpy's ``unique(axis=0)`` on byte strings.
+    """
+    if A.dtype == bool:
+        packed = np.packbits(A, axis=1)
+        pad = (-packed.shape[1]) % 8
+        packed = np.pad(packed, ((0, 0), (0, pad)))
+        A = np.ascontiguousarray(packed).view(np.uint64)
+    if len(A) == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    order = np.lexsort(A.T[::-1])
+    s = A[order]
+    new = np.ones(len(A), bool)
+    new[1:] = np.any(s[1:] != s[:-1], axis=1)
+    group = np.cumsum(new) - 1
+    inverse = np.empty(len(A), np.int64)
+    inverse[order] = group
+    return order[new], inverse
+
+
+# the worst value of every objective: no evidence used, all evidence left, no constraint met
+EMPTY_OBJECTIVES = np.array([0.0, 0.0, 1.0, 1.0, 0.0])
+
+# ---------------------------------------------------------------------------------------------
+# 4. NSGA-II engines
+
+
+@dataclass(frozen=True)
+class NSGA2Parameters:
+    """Table 2: population ``mu`` (200 N), offspring ``lambda = mu``, generations, uniform
+    crossover and bit-flip mutation probabilities, tournament size ``k = 0.02 mu``."""
+
+    population: int
+    generations: int = 20
+    crossover_prob: float = 0.9
+    mutation_prob: float = 0.1
+    tournament: int = 2
+
+    @classmethod
+    def from_config(cls, config: OptimizerConfig, num_joints: int) -> "NSGA2Parameters":
+        pop = max(4, config.population_factor * num_joints)
+        return cls(pop, config.generations, config.crossover_prob, config.mutation_prob,
+                   max(2, int(round(config.tournament_fraction * pop))))
+
+
+def rank_and_crowding(F: np.ndarray, n_survive: int, rng: np.random.Generator):
+    """NSGA-II survival with pymoo's compiled non-dominated sorting and its crowding distance.
+
+    Returns ``(survivors, rank, crowding)``: indices into ``F`` and the front rank and crowding
+    distance of each survivor, as ``pymoo``'s ``RankAndCrowding`` assigns them (the last front is
+    cut by crowding distance with random ties). Equal objective vectors share a front, so only
+    the distinct vectors are sorted.
+    """
+    from pymoo.operators.survival.rank_and_crowding.metrics import get_crowding_function
+    from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
+    from pymoo.util.randomized_argsort import randomized_argsort
+
+    crowding_fn = get_crowding_function("cd")
+    first, inverse = unique_rows(F)
+    _, distinct_rank = NonDominatedSorting().do(F[first], return_rank=True)
+    rank_all = distinct_rank[inverse]
+    by_rank = np.argsort(rank_all, kind="stable")
+    bounds = np.searchsorted(rank_all[by_rank], np.arange(rank_all.max() + 2))
+    survivors, ranks, crowd = [], [], []
+    count = 0
+    for k in range(len(bounds) - 1):
+        front = by_rank[bounds[k]:bounds[k + 1]]
+        cd = crowding_fn.do(F[front], n_remove=0)
+        if count + len(front) > n_survive:
+            keep = randomized_argsort(cd, method="numpy", order="descending",
+                                      random_state=rng)[:n_survive - count]
+            front, cd = front[keep], cd[keep]
+        survivors.append(front)
+        ranks.append(np.full(len(front), k))
+        crowd.append(cd)
+        count += len(front)
+        if count >= n_survive:
+            break
+    return np.concatenate(survivors), np.concatenate(ranks), np.concatenate(crowd)
+
+
+def tournament_winners(rank: np.ndarray, crowding: np.ndarray, contestants: np.ndarray,
+                       rng: np.random.Generator) -> np.ndarray:
+    """Winner of each tournament row: lower front rank, then larger crowding, then random.
+
+    Shape: ``contestants`` ``(T, k)`` indices; returns ``(T,)``.
+    """
+    order = np.lexsort((rng.permutation(len(rank)), -crowding, rank))
+    position = np.empty(len(rank), np.int64)
+    position[order] = np.arange(len(rank))
+    return contestants[np.arange(len(contestants)), position[contestants].argmin(axis=1)]
+
+
+def _tournaments(n_pop: int, n_select: int, k: int, rng: np.random.Generator) -> np.ndarray:
+    # contestants drawn uniformly with replacement; pymoo draws them from concatenated random
+    # permutations (each individual enters equally often), which with k = 0.02 mu and 2 mu
+    # tournaments changes nothing measurable and costs a permutation per 50 tournaments
+    return rng.integers(0, n_pop, (n_select, k))
+
+
+def _new_rows(candidates: np.ndarray, existing: np.ndarray) -> np.ndarray:
+    """Bool mask of the rows of ``candidates`` found neither in ``existing`` nor earlier in
+    ``candidates`` (genotype duplicate elimination, as pymoo's ``eliminate_duplicates``)."""
+    both = np.concatenate([existing, candidates])
+    first, inverse = unique_rows(both)
+    # lexsort is stable, so each group's first row is its earliest occurrence
+    own = np.arange(len(existing), len(both))
+    return first[inverse[own]] == own
+
+
+def run_fast_nsga2(problem: StructureProblem, params: NSGA2Parameters, seed: int):
+    """NSGA-II as one batched loop; genotype duplicates are eliminated as stock pymoo does.
+
+    Returns ``(X, F)``: the final population ``(mu, L)`` bool and its objectives ``(mu, 5)``.
+    """
+    rng = np.random.default_rng(seed)
+    mu, L = params.population, problem.n_var
+    X = rng.random((mu, L)) < 0.5
+    X = X[_new_rows(X, X[:0])]
+    F = problem.evaluate(X)
+    survivors, rank, crowd = rank_and_crowding(F, len(X), rng)
+    X, F = X[survivors], F[survivors]
+    for _ in range(params.generations - 1):
+        parts, n_have = [], 0
+        for _attempt in range(100):  # pymoo's n_max_iterations for filling the offspring
+            n_mate = math.ceil((mu - n_have) / 2)
+            t = _tournaments(len(X), 2 * n_mate, params.tournament, rng)
+            parents = tournament_winners(rank, crowd, t, rng).reshape(n_mate, 2)
+            a, b = X[parents[:, 0]], X[parents[:, 1]]
+            swap = ((rng.random((n_mate, L), dtype=np.float32) < 0.5)
+                    & (rng.random((n_mate, 1)) < params.crossover_prob))
+            off = np.concatenate([np.where(swap, b, a), np.where(swap, a, b)])
+            off ^= rng.random(off.shape, dtype=np.float32) < params.mutation_prob
+            off = off[_new_rows(off, np.concatenate([X] + parts))][:mu - n_have]
+            parts.append(off)
+            n_have += len(off)
+            if n_have >= mu:
+                break
+        off = np.concatenate(parts)
+        merged_X = np.concatenate([X, off])
+        merged_F = np.concatenate([F, problem.evaluate(off)])
+        survivors, rank, crowd = rank_and_crowding(merged_F, mu, rng)
+        X, F = merged_X[survivors], merged_F[survivors]
+    return X, F
+
+
+def run_pymoo_nsga2(problem: StructureProblem, params: NSGA2Parameters, seed: int):
+    """Stock pymoo NSGA2 with the same operators and objectives (the reference engine).
+
+    Returns ``(X, F)`` of the final population.
+    """
+    from pymoo.algorithms.moo.nsga2 import NSGA2
+    from pymoo.core.problem import Problem
+    from pymoo.operators.crossover.ux import UniformCrossover
+    from pymoo.operators.mutation.bitflip import BitflipMutation
+    from pymoo.operators.sampling.rnd import BinaryRandomSampling
+    from pymoo.operators.selection.tournament import TournamentSelection
+    from pymoo.optimize import minimize
+
+    class _Problem(Problem):
+        def __init__(self):
+            super().__init__(n_var=problem.n_var, n_obj=5, xl=0, xu=1, vtype=bool)
+
+        def _evaluate(self, x, out, *args, **kwargs):
+            out["F"] = problem.evaluate(np.asarray(x, bool))
+
+    def compare(pop, P, random_state=None, **kwargs):
+        rank = np.asarray(pop.get("rank"), np.float64)
+        crowd = np.asarray(pop.get("crowding"), np.float64)
+        return tournament_winners(rank, crowd, P, random_state)
+
+    algorithm = NSGA2(pop_size=params.population, n_offsprings=params.population,
+                      sampling=BinaryRandomSampling(),
+                      selection=TournamentSelection(func_comp=compare, pressure=params.tournament),
+                      crossover=UniformCrossover(prob=params.crossover_prob),
+                      mutation=BitflipMutation(prob=1.0, prob_var=params.mutation_prob),
+                      eliminate_duplicates=True)
+    res = minimize(_Problem(), algorithm, ("n_gen", params.generations), seed=int(seed) % 2**32,
+                   verbose=False, save_history=False)
+    return np.asarray(res.pop.get("X"), bool), np.asarray(res.pop.get("F"), np.float64)
+
+
+ENGINES = {"fast": run_fast_nsga2, "pymoo": run_pymoo_nsga2}
+
+# ---------------------------------------------------------------------------------------------
+# 5. Distinct solutions, ordering, ground pivots
+
+
+def crowding_distance(F: np.ndarray) -> np.ndarray:
+    """pymoo's NSGA-II crowding distance of a set of objective vectors (inf at the extremes)."""
+    from pymoo.operators.survival.rank_and_crowding.metrics import get_crowding_function
+
+    return get_crowding_function("cd").do(np.asarray(F, np.float64), n_remove=0)
+
+
+def _sum_of(cols):
+    return lambda F: F[:, cols].sum(axis=1)
+
+
+def _normalised_sum(F):
+    lo, hi = F.min(axis=0), F.max(axis=0)
+    span = np.where(hi > lo, hi - lo, 1.0)
+    return ((F - lo) / span)[:, :4].sum(axis=1)
+
+
+# Each rule orders the distinct solutions of a final front by ascending keys (last key first
+# among equals is not used: keys are compared left to right). All but "sum_all" put the solutions
+# that satisfy the most constraints first. Keys act on the minimised objectives F (S, 5).
+ORDERING_RULES = {
+    "feasibility_then_sum": lambda F: [F[:, 4], F[:, :4].sum(axis=1)],
+    "feasibility_then_normalised_sum": lambda F: [F[:, 4], _normalised_sum(F)],
+    "feasibility_then_confidence": lambda F: [F[:, 4], _sum_of([0, 1])(F)],
+    "feasibility_then_residual": lambda F: [F[:, 4], _sum_of([2, 3])(F)],
+    "feasibility_then_crowding": lambda F: [F[:, 4], -crowding_distance(F)],
+    "sum_all": lambda F: [F.sum(axis=1)],
+}
+DEFAULT_ORDERING = "feasibility_then_sum"
+
+
+def order_solutions(F: np.ndarray, rule: str = DEFAULT_ORDERING) -> np.ndarray:
+    """Permutation putting the distinct solutions best first under ``rule``.
+
+    Ties fall back to the input order (which is deterministic: by phenotype bytes).
+    Shape: ``F`` ``(S, 5)`` minimised objectives; returns ``(S,)``.
+    """
+    if rule not in ORDERING_RULES:
+        raise LinknetError(f"unknown ordering rule {rule!r} (one of {sorted(ORDERING_RULES)})")
+    if len(F) == 0:
+        return np.zeros(0, np.int64)
+    keys = ORDERING_RULES[rule](np.asarray(F, np.float64))
+    return np.lexsort([np.round(k, 12) for k in keys[::-1]])
+
+
+GROUND_RULES = ("single_clique", "single_clique_or_frame_body")
+DEFAULT_GROUND = "single_clique_or_frame_body"
+
+
+def infer_ground(joints, edges, rule: str = DEFAULT_GROUND) -> tuple[int, ...]:
+    """Ground pivots of an unlabelled mechanism graph.
+
+    ``single_clique``: the joints that belong to exactly one maximal clique (the free ends of the
+    chain, section 5.3.3 / Eq. A.2), when there are at least two of them.
+    ``single_clique_or_frame_body``: the same; when fewer than two joints qualify (the frame link
+    was drawn, so every pivot sits on two bodies) the frame is a body whose joints, held fixed,
+    leave the rest one degree of freedom (Grübler on bodies). Every link of a four-bar passes
+    that test (kinematic inversion), so among those the lowest in the image (largest mean y)
+    is taken: figures draw the frame under the mechanism.
+
+    Args:
+        joints: ``(n, 2)`` joint positions in image pixels (y down).
+        edges: the mechanism's edges ``i < j``.
+    """
+    if rule not in GROUND_RULES:
+        raise LinknetError(f"unknown ground rule {rule!r} (one of {list(GROUND_RULES)})")
+    joints = np.asarray(joints, np.float64).reshape(-1, 2)
+    m = clique_matrices(len(joints), edges)
+    counts = m.C.sum(axis=1)
+    single = tuple(int(v) for v in np.flatnonzero(counts == 1))
+    if len(single) >= 2 or rule == "single_clique":
+        return single if len(single) >= 2 else ()
+    frames = [b for b in m.cliques if Linkage(joints, edges, b).mobility() == 1]
+    if not frames:
+        return single
+    return tuple(max(frames, key=lambda b: (joints[list(b), 1].mean(), len(b))))
+
+
+# ---------------------------------------------------------------------------------------------
+# The stage
+
+
+@dataclass(frozen=True, eq=False)
+class RunResult:
+    """One independent NSGA-II run.
+
+    - ``seed``: the seed it ran with (reproduces it exactly with the same engine).
+    - ``solutions``: the distinct mechanisms of its final first front, best first.
+    - ``seconds``, ``evaluations``, ``distinct_evaluations``: cost of the run.
+    """
+
+    seed: int
+    solutions: tuple[Solution, ...]
+    seconds: float
+    evaluations: int
+    distinct_evaluations: int
+
+
+@dataclass(frozen=True, eq=False)
+class OptimizationResult:
+    """What the optimizer concludes for one image.
+
+    - ``solutions``: the distinct mechanisms of the non-dominated set of the union of the runs'
+      final fronts, best first (SPEC section 2 ``solutions``).
+    - ``runs``: each run's own ordered distinct solutions (for "solved" and top-N per run).
+    - ``seed``: the seed the run seeds were drawn from.
+    """
+
+    solutions: tuple[Solution, ...]
+    runs: tuple[RunResult, ...]
+    seed: int
+    constraints: str
+    engine: str
+    ordering: str = DEFAULT_ORDERING
+    extra: dict = field(default_factory=dict)
+
+
+def candidate_edges(solution: Solution) -> frozenset[tuple[int, int]]:
+    """A solution's edges in candidate joint indices: its identity as a mechanism."""
+    cj = solution.candidate_joints
+    return frozenset((min(cj[i], cj[j]), max(cj[i], cj[j])) for i, j in solution.linkage.edges)
+
+
+def solution_rank(solutions, true_edges) -> int | None:
+    """1-based rank of the solution whose candidate edges equal ``true_edges``, else None."""
+    want = frozenset((min(int(i), int(j)), max(int(i), int(j))) for i, j in true_edges)
+    for r, s in enumerate(solutions, start=1):
+        if candidate_edges(s) == want:
+            return r
+    return None
+
+
+def distinct_solutions(problem: StructureProblem, X: np.ndarray, F: np.ndarray,
+                       ordering: str = DEFAULT_ORDERING, ground: str = DEFAULT_GROUND,
+                       only_first_front: bool = True) -> list[Solution]:
+    """The distinct non-empty masked mechanisms of the first front of ``(X, F)``, best first."""
+    from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
+
+    if len(X) == 0:
+        return []
+    if only_first_front:
+        front = NonDominatedSorting().do(F, only_non_dominated_front=True)
+        X, F = X[front], F[front]
+    ph = problem.phenotype(X)
+    present = ph.edge_present
+    first, _ = unique_rows(present)
+    first = first[present[first].any(axis=1)]
+    # the objectives of the distinct mechanism (NAIVE f5 also sees joint genes: recompute on the
+    # masked phenotype, where joint_on == joint_used, so equal mechanisms score equally)
+    sub = Phenotype(ph.joint_used[first], ph.joint_used[first], present[first])
+    Fd = problem._objectives(sub)
+    order = order_solutions(Fd, ordering)
+    out = []
+    for r in order:
+        out.append(_solution(problem, present[first[r]], Fd[r], ground))
+    return out
+
+
+def _solution(problem: StructureProblem, present: np.ndarray, f: np.ndarray, ground: str) -> Solution:
+    e = problem.edges[present]
+    keep = np.unique(e.ravel())
+    index = {int(c): k for k, c in enumerate(keep)}
+    edges = [(index[int(i)], index[int(j)]) for i, j in e]
+    g = infer_ground(problem.candidates.joints[keep], edges, ground)
+    lk = Linkage(problem.candidates.joints[keep], edges, g)
+    objectives = {"joint_likelihood": -f[0], "connection_likelihood": -f[1],
+                  "residual_joints": f[2], "residual_connections": f[3], "feasibility": -f[4]}
+    assert tuple(objectives) == OBJECTIVE_NAMES
+    return Solution(lk, tuple(int(k) for k in keep), bool(-f[4] >= 1.0 - 1e-12),
+                    {k: float(v) for k, v in objectives.items()})
+
+
+def run_seeds(seed: int, runs: int) -> tuple[int, ...]:
+    """The recorded seed of each independent run, drawn from ``seed``."""
+    return tuple(int(s) for s in np.random.SeedSequence(int(seed)).generate_state(runs))
+
+
+def optimize(candidates: Candidates, config: OptimizerConfig | None = None, seed: int = 0,
+             progress: bool = False) -> OptimizationResult:
+    """Structure optimization h3: ``config.runs`` NSGA-II runs over the candidates.
+
+    Args:
+        candidates: joints and connections with detector confidences.
+        config: constraints, engine, Table 2 parameters, runs, ordering and ground rules.
+        seed: the run seeds are drawn from it and recorded in the result.
+        progress: show a tqdm bar over the runs.
+
+    Returns: :class:`OptimizationResult`; with fewer than two joints or no connection there is
+    nothing to optimise and every solution list is empty.
+    """
+    config = config or OptimizerConfig()
+    if config.engine not in ENGINES:
+        raise LinknetError(f"unknown optimizer engine {config.engine!r} (expected 'fast' or 'pymoo')")
+    seeds = run_seeds(seed, config.runs)
+    common = dict(seed=int(seed), constraints=config.constraints, engine=config.engine,
+                  ordering=config.ordering)
+    if candidates.num_joints < 2 or len(candidates.edges) == 0:
+        return OptimizationResult((), tuple(RunResult(s, (), 0.0, 0, 0) for s in seeds), **common)
+    problem = StructureProblem(candidates, config.constraints, config.min_joint_distance)
+    params = NSGA2Parameters.from_config(config, candidates.num_joints)
+    engine = ENGINES[config.engine]
+    runs, finals = [], []
+    iterator = seeds
+    if progress:
+        from tqdm import tqdm
+
+        iterator = tqdm(seeds, desc="NSGA-II runs")
+    for s in iterator:
+        before, before_d = problem.evaluations, problem.distinct_evaluations
+        t0 = time.perf_counter()
+        X, F = engine(problem, params, s)
+        sols = distinct_solutions(problem, X, F, config.ordering, config.ground)
+        runs.append(RunResult(s, tuple(sols), time.perf_counter() - t0,
+                              problem.evaluations - before, problem.distinct_evaluations - before_d))
+        front = _first_front(F)
+        finals.append((X[front], F[front]))
+    X = np.concatenate([x for x, _ in finals])
+    F = np.concatenate([f for _, f in finals])
+    merged = distinct_solutions(problem, X, F, config.ordering, config.ground)
+    return OptimizationResult(tuple(merged), tuple(runs), **common)
+
+
+def _first_front(F: np.ndarray) -> np.ndarray:
+    from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
+
+    return NonDominatedSorting().do(F, only_non_dominated_front=True)
+
+
+# ---------------------------------------------------------------------------------------------
+# Candidates made from labels, to test the optimizer without the detectors
+
+
+def noisy_candidates(linkage: Linkage, rng: np.random.Generator, false_joints: int | None = None,
+                     false_edges: int | None = None, true_confidence=(1.0, 0.25),
+                     false_confidence=(0.55, 0.25), min_distance: float = 20.0,
+                     margin: float = 60.0) -> tuple[Candidates, np.ndarray]:
+    """Candidates as the vision stages would give them for a labelled mechanism.
+
+    True joints and true edges get confidences drawn from ``N(true_confidence)``, false ones from
+    ``N(false_confidence)`` (the two overlap), all clipped to at least 0.02. False joints lie
+    uniformly in the mechanism's bounding box grown by ``margin`` pixels, at least
+    ``min_distance`` from every other joint; each has at least one false edge (the unused-joint
+    filter h2 removes joints without one), and the other false edges join random pairs that are
+    not true edges (true joints included, e.g. a four-bar's diagonal). Joint order is shuffled.
+
+    Args:
+        linkage: the labelled mechanism.
+        rng: the random source.
+        false_joints: how many; default half the true joints, rounded.
+        false_edges: how many at least; default half the true edges, rounded.
+
+    Returns: ``(candidates, true_index)``: ``true_index[i]`` is the candidate index of true joint
+    i, so the true mechanism's candidate edges are ``true_index[linkage.edges]``.
+    """
+    n_true = linkage.num_joints
+    n_false = int(round(0.5 * n_true)) if false_joints is None else int(false_joints)
+    n_false_edges = int(round(0.5 * len(linkage.edges))) if false_edges is None else int(false_edges)
+    pts = [p for p in linkage.joints]
+    lo, hi = linkage.joints.min(axis=0) - margin, linkage.joints.max(axis=0) + margin
+    for _ in range(1000 * max(n_false, 1)):
+        if len(pts) == n_true + n_false:
+            break
+        p = rng.uniform(lo, hi)
+        if np.min(np.linalg.norm(np.asarray(pts) - p, axis=1)) >= min_distance:
+            pts.append(p)
+    n = len(pts)
+    true_edges = set(linkage.edges)
+    pairs = set()
+    for f in range(n_true, n):
+        while True:
+            o = int(rng.integers(n))
+            pair = (min(f, o), max(f, o))
+            if o != f and pair not in pairs:
+                pairs.add(pair)
+                break
+    free = [(i, j) for i in range(n) for j in range(i + 1, n) if (i, j) not in true_edges and (i, j) not in pairs]
+    extra = max(0, n_false_edges - len(pairs))
+    for k in rng.permutation(len(free))[:extra]:
+        pairs.add(free[k])
+
+    def draw(mean_sd, size):
+        return np.clip(rng.normal(mean_sd[0], mean_sd[1], size), 0.02, None)
+
+    joint_conf = np.concatenate([draw(true_confidence, n_true), draw(false_confidence, n - n_true)])
+    edges = list(true_edges) + sorted(pairs)
+    edge_conf = np.concatenate([draw(true_confidence, len(true_edges)), draw(false_confidence, len(pairs))])
+    perm = rng.permutation(n)  # perm[new] = old
+    new_of = np.empty(n, np.int64)
+    new_of[perm] = np.arange(n)
+    e = np.sort(new_of[np.asarray(edges, np.int64)], axis=1)
+    order = np.lexsort((e[:, 1], e[:, 0]))
+    cands = Candidates(np.asarray(pts)[perm], joint_conf[perm], e[order], edge_conf[order])
+    return cands, new_of[:n_true]

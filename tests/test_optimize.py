@@ -1,0 +1,217 @@
+import dataclasses
+import itertools
+
+import numpy as np
+import pytest
+
+from linknet.candidates import OBJECTIVE_NAMES, Candidates
+from linknet.config import OptimizerConfig
+from linknet.constraints import graph_theoretic_constraints
+from linknet.linkage import Linkage
+from linknet.optimize import (
+    EMPTY_OBJECTIVES, NSGA2Parameters, StructureProblem, candidate_edges, edge_gene,
+    genotype_length, infer_ground, noisy_candidates, normalised_confidence, optimize,
+    order_solutions, rank_and_crowding, run_fast_nsga2, run_seeds, solution_rank,
+    tournament_winners, unique_rows)
+from test_constraints import MECHANISMS, four_bar
+
+SMALL = OptimizerConfig(population_factor=40, generations=12, runs=2)
+
+
+def genes_for(problem, joints, edges):
+    g = np.zeros(problem.n_var, bool)
+    g[list(joints)] = True
+    e = np.asarray(edges)
+    g[edge_gene(problem.num_joints, e[:, 0], e[:, 1])] = True
+    return g
+
+
+def clean_four_bar():
+    lk = four_bar()
+    extra = [[lk.joints[:, 0].mean(), lk.joints[:, 1].min() - 80.0]]
+    joints = np.concatenate([lk.joints, extra])
+    edges = [(0, 1), (1, 2), (2, 3), (0, 2), (3, 4)]
+    return Candidates(joints, [1.0, 0.9, 0.95, 1.0, 0.1], edges, [1.0, 0.9, 0.8, 0.2, 0.1])
+
+
+def test_genotype_layout_is_figure_9():
+    assert genotype_length(4) == 4 + 6
+    pairs = list(itertools.combinations(range(4), 2))
+    assert [int(edge_gene(4, i, j)) for i, j in pairs] == list(range(4, 10))
+
+
+def test_normalisation_rule():
+    assert normalised_confidence([2.0, 1.0, -3.0]).tolist() == [1.0, 0.5, 0.0]
+    assert normalised_confidence([-1.0, -2.0]).tolist() == [1.0, 1.0]
+
+
+def test_masking_counts_edges_with_both_joints_and_joints_with_an_edge():
+    c = clean_four_bar()
+    p = StructureProblem(c)
+    g = genes_for(p, [0, 1, 2, 4], [(0, 1), (1, 2), (2, 3), (3, 4)])
+    ph = p.phenotype(g[None])
+    # edges 2-3 and 3-4 need joint 3, which is off; joint 4 is on but has no counted edge
+    assert ph.edge_present[0].tolist() == [True, True, False, False, False]
+    assert ph.joint_used[0].tolist() == [True, True, True, False, False]
+    assert ph.joint_on[0].tolist() == [True, True, True, False, True]
+
+
+def test_objectives_by_hand():
+    c = clean_four_bar()
+    p = StructureProblem(c)
+    g = genes_for(p, [0, 1, 2, 3], [(0, 1), (1, 2), (2, 3)])
+    f = p.evaluate(g[None])[0]
+    assert f[0] == pytest.approx(-(1.0 + 0.9 + 0.95 + 1.0) / 4)
+    assert f[1] == pytest.approx(-(1.0 + 0.9 + 0.8) / 3)
+    assert f[2] == pytest.approx(0.1)
+    assert f[3] == pytest.approx((0.2 + 0.1) / 2)
+    assert f[4] == -1.0
+    naive = StructureProblem(c, "naive", 20.0).evaluate(g[None])[0]
+    assert naive[4] == -1.0
+
+
+def test_empty_individual_is_worst_in_every_objective():
+    p = StructureProblem(clean_four_bar())
+    F = p.evaluate(np.zeros((1, p.n_var), bool))[0]
+    assert F.tolist() == EMPTY_OBJECTIVES.tolist()
+    rng = np.random.default_rng(0)
+    others = p.evaluate(rng.random((200, p.n_var)) < 0.5)
+    nonempty = others[~np.all(others == EMPTY_OBJECTIVES, axis=1)]
+    assert np.all(nonempty <= F)
+
+
+def test_scaling_confidences_changes_nothing():
+    c = clean_four_bar()
+    scaled = Candidates(c.joints, 7.0 * c.joint_confidence, c.edges, 3.0 * c.edge_confidence)
+    a, b = optimize(c, SMALL, seed=3), optimize(scaled, SMALL, seed=3)
+    assert [candidate_edges(s) for s in a.solutions] == [candidate_edges(s) for s in b.solutions]
+
+
+def test_fast_engine_finds_clean_four_bar_first_and_is_reproducible():
+    c = clean_four_bar()
+    res = optimize(c, SMALL, seed=5)
+    truth = [(0, 1), (1, 2), (2, 3)]
+    assert solution_rank(res.solutions, truth) == 1
+    assert all(solution_rank(r.solutions, truth) == 1 for r in res.runs)
+    top = res.solutions[0]
+    assert top.feasible and tuple(top.objectives) == OBJECTIVE_NAMES
+    assert top.linkage.ground == (0, 3) and top.linkage.bodies == ((0, 1), (1, 2), (2, 3))
+    assert [r.seed for r in res.runs] == list(run_seeds(5, 2))
+    again = optimize(c, SMALL, seed=5)
+    assert [candidate_edges(s) for s in again.solutions] == [candidate_edges(s) for s in res.solutions]
+    assert top.to_json(1)["bodies"] == [[0, 1], [1, 2], [2, 3]]
+
+
+def test_solutions_are_distinct_and_nondominated():
+    rng = np.random.default_rng(2)
+    c, _ = noisy_candidates(MECHANISMS["watt"](), rng)
+    res = optimize(c, SMALL, seed=0)
+    keys = [candidate_edges(s) for s in res.solutions]
+    assert len(set(keys)) == len(keys) and all(keys)
+    F = np.array([[-s.objectives["joint_likelihood"], -s.objectives["connection_likelihood"],
+                   s.objectives["residual_joints"], s.objectives["residual_connections"],
+                   -s.objectives["feasibility"]] for s in res.solutions])
+    for a, b in itertools.permutations(range(len(F)), 2):
+        assert not (np.all(F[a] <= F[b]) and np.any(F[a] < F[b]))
+    feas = [s.feasible for s in res.solutions]
+    assert feas == sorted(feas, reverse=True)  # feasibility first
+    for s in res.solutions:
+        ok = graph_theoretic_constraints(s.linkage.num_joints, s.linkage.edges)
+        assert s.feasible == bool(ok.all())
+
+
+def test_pymoo_engine_runs_the_same_problem():
+    c = clean_four_bar()
+    cfg = dataclasses.replace(SMALL, engine="pymoo", runs=1)
+    res = optimize(c, cfg, seed=5)
+    assert solution_rank(res.solutions, [(0, 1), (1, 2), (2, 3)]) == 1
+
+
+def test_rank_and_crowding_matches_pymoo_survival():
+    from pymoo.core.population import Population
+    from pymoo.core.problem import Problem
+    from pymoo.operators.survival.rank_and_crowding import RankAndCrowding
+
+    rng = np.random.default_rng(0)
+    F = np.round(rng.random((60, 3)), 1)
+    surv, rank, crowd = rank_and_crowding(F, 60, rng)
+    pop = RankAndCrowding().do(Problem(n_var=1, n_obj=3), Population.new(F=F), n_survive=60,
+                               random_state=np.random.default_rng(0))
+    ref = {tuple(np.round(x, 6)): (r, c) for x, r, c in
+           zip(pop.get("F"), pop.get("rank"), pop.get("crowding"))}
+    assert len(surv) == 60
+    for i, r, cd in zip(surv, rank, crowd):
+        want = ref[tuple(np.round(F[i], 6))]
+        assert r == want[0] and cd == pytest.approx(want[1])
+
+
+def test_tournament_prefers_low_rank_then_crowding():
+    rank = np.array([1, 0, 0, 2])
+    crowd = np.array([9.0, 1.0, np.inf, 5.0])
+    rng = np.random.default_rng(0)
+    win = tournament_winners(rank, crowd, np.array([[0, 1, 3], [1, 2, 0], [0, 3, 3]]), rng)
+    assert win.tolist() == [1, 2, 0]
+
+
+def test_unique_rows():
+    rng = np.random.default_rng(0)
+    A = rng.random((300, 70)) < 0.05
+    first, inverse = unique_rows(A)
+    want = np.unique(A, axis=0)
+    assert len(first) == len(want)
+    assert np.array_equal(A[first][inverse], A)
+
+
+def test_ordering_puts_feasible_first_then_lowest_sum():
+    F = np.array([[-0.9, -0.9, 0.1, 0.1, -0.75], [-0.5, -0.5, 0.4, 0.4, -1.0],
+                  [-0.8, -0.8, 0.2, 0.2, -1.0]])
+    assert order_solutions(F, "feasibility_then_sum").tolist() == [2, 1, 0]
+
+
+@pytest.mark.parametrize("name", sorted(MECHANISMS))
+def test_ground_inference_on_textbook_mechanisms(name):
+    lk = MECHANISMS[name]()
+    got = infer_ground(lk.joints, lk.edges)
+    if name == "jansen":  # the foot is a free end too: the rule cannot tell it from a pivot
+        assert set(got) == {0, 7}
+    else:
+        assert set(got) == set(lk.ground)
+
+
+def test_ground_inference_with_drawn_frame_link():
+    lk = four_bar()
+    edges = list(lk.edges) + [(0, 3)]
+    assert set(infer_ground(lk.joints, edges)) == {0, 3}
+
+
+def test_noisy_candidates_hold_the_truth():
+    rng = np.random.default_rng(4)
+    lk = MECHANISMS["stephenson"]()
+    c, idx = noisy_candidates(lk, rng, false_joints=4, false_edges=6)
+    assert c.num_joints == lk.num_joints + 4
+    assert np.allclose(c.joints[idx], lk.joints)
+    cand = {tuple(e) for e in c.edges.tolist()}
+    truth = {tuple(sorted((int(idx[i]), int(idx[j])))) for i, j in lk.edges}
+    assert truth <= cand and len(cand) >= len(truth) + 6
+    false = sorted(set(range(c.num_joints)) - set(idx.tolist()))
+    assert all(np.any(c.edges == f) for f in false)
+    assert np.all(c.joint_confidence > 0) and np.all(c.edge_confidence > 0)
+    d = np.linalg.norm(c.joints[:, None] - c.joints[None], axis=-1)
+    assert d[np.triu_indices(len(d), 1)].min() >= 20.0
+
+
+def test_nothing_to_optimise():
+    c = Candidates([[0.0, 0.0], [50.0, 0.0]], [1.0, 1.0])
+    res = optimize(c, SMALL, seed=0)
+    assert res.solutions == () and len(res.runs) == 2
+
+
+def test_fast_run_evaluates_each_phenotype_once_per_batch():
+    rng = np.random.default_rng(1)
+    c, _ = noisy_candidates(MECHANISMS["four_bar"](), rng)
+    p = StructureProblem(c)
+    params = NSGA2Parameters(population=100, generations=5, tournament=2)
+    X, F = run_fast_nsga2(p, params, seed=0)
+    assert X.shape == (100, p.n_var) and F.shape == (100, 5)
+    assert len(np.unique(X, axis=0)) == 100  # genotype duplicates eliminated
+    assert p.evaluations == 500 and p.distinct_evaluations < p.evaluations
