@@ -65,6 +65,8 @@ class FeatureConfig:
     cell: int = 8
     block: int = 2
     bins: int = 9
+    stride: int = 4                  # heat map grid spacing in px (divides cell); bilinear between
+    interpolate: bool = True         # linear orientation interpolation between bin centres
 
 
 @dataclass(frozen=True)
@@ -79,6 +81,10 @@ class JointConfig:
     hard_negative_rounds: int = 1
     nms_radius: float = 12.0
     context_scales: tuple[float, ...] = (2.0, 3.0)
+    negative_distance: float = 24.0  # px at 800 x 600: negatives lie farther than this from joints
+    hard_negatives_per_image: int = 60
+    weight_holdout: float = 0.2      # fraction of training images whose proposals fit CSVM weights
+    match_radius: float = 0.02       # fraction of the diagonal: a held-out proposal is a true joint
 
 
 @dataclass(frozen=True)
