@@ -104,6 +104,11 @@ class BodyConfig:
     folds: int = 5
     svm_c: float = 1.0
 
+    balanced: bool = True            # weigh true and false connections equally in the SVM loss
+    dg_threshold: float = 0.95       # unsupervised |d_g| keeps pairs above this
+    tg_threshold: float = 0.25       # unsupervised |t_g| keeps pairs below this
+    geodesic_scale: int = 2          # coarse grid (px) for far pairs; 1 = exact full resolution
+    intensity_floor: float = 0.02    # cost of black ink in the geodesic landscape
 
 @dataclass(frozen=True)
 class OptimizerConfig:

@@ -1,0 +1,425 @@
+"""Body detection g2 and the unused-joint filter h2 (section 5.2 of the paper).
+
+Rigid bodies are not searched for with a window detector: every pair of candidate joints is
+scored from the normalized geodesic time and distance between them (:mod:`linknet.geodesic`)
+and, for SVM4, the two joint confidences. The four methods of Table 1:
+
+* ``svm4``: a soft linear SVM on ``(t_g, d_g, min confidence, max confidence)``;
+* ``svm2``: the same on ``(t_g, d_g)``;
+* ``dg``: unsupervised, ``|d_g| - dg_threshold`` (a nearly straight cheapest path: connected);
+* ``tg``: unsupervised, ``tg_threshold - |t_g|`` (a cheap path: connected; the paper's previous
+  work).
+
+Every score is signed so that "confidence > 0 = keep the connection" holds for all four: the
+SVMs give the signed distance to their hyperplane in standardised feature space, the
+unsupervised scores their distance to a fixed threshold. Connections with negative confidence
+are dropped (section 5.2.2), then joints left without connections (h2,
+:func:`filter_unused_joints`).
+
+Training (section 5.2.1) is stacked: the training images are split into ``k`` folds, a joint
+detector trained on ``k - 1`` folds detects joints on the remaining one, and the body SVM learns
+from those realistic, out-of-fold detections. A pair is a positive example when both of its
+joints match true joints (2 % of the image diagonal) that share a true edge.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from typing import Callable, Protocol
+
+import numpy as np
+import torch
+
+from linknet.candidates import Candidates
+from linknet.errors import LinknetError
+from linknet.geodesic import INTENSITY_FLOOR, geodesic_features
+from linknet.joints import fit_linear_svm
+from linknet.metrics import (IGNORED, average_precision, match_edges, match_joints, match_radius,
+                             mean_average_precision, scoring_truth)
+
+METHODS = ("svm4", "svm2", "dg", "tg")
+SUPERVISED = ("svm4", "svm2")
+FEATURE_NAMES = {"svm4": ("geodesic_time", "geodesic_distance", "min_joint_confidence",
+                          "max_joint_confidence"),
+                 "svm2": ("geodesic_time", "geodesic_distance"),
+                 "dg": ("geodesic_distance",),
+                 "tg": ("geodesic_time",)}
+
+
+class JointDetectorLike(Protocol):
+    """Whatever ``train_joints`` returns and ``detect`` accepts (a trained g1 + h1)."""
+
+
+def _check_method(method: str) -> None:
+    if method not in METHODS:
+        raise LinknetError(f"unknown body detection method {method!r} (known: {', '.join(METHODS)})",
+                           "bodies.method")
+
+
+def all_pairs(num_joints: int) -> np.ndarray:
+    """Every pair ``(i, j)``, ``i < j``, of ``num_joints`` joints in row-major order, ``(P, 2)``."""
+    i, j = np.triu_indices(num_joints, 1)
+    return np.stack([i, j], 1).astype(np.int64)
+
+
+def pair_features(time: np.ndarray, distance: np.ndarray, joint_confidence: np.ndarray,
+                  method: str) -> np.ndarray:
+    """Body features of every pair of joints (the order of :func:`all_pairs`).
+
+    Args:
+        time: ``(K, K)`` normalized geodesic time. distance: ``(K, K)`` normalized geodesic
+            distance (:func:`linknet.geodesic.geodesic_features`).
+        joint_confidence: ``(K,)`` the joint detector's confidences.
+        method: ``svm4`` (t_g, d_g, min conf, max conf), ``svm2`` (t_g, d_g), ``dg`` (d_g) or
+            ``tg`` (t_g).
+
+    Returns:
+        ``(P, F)`` float64, ``P = K (K - 1) / 2``, ``F`` = 4, 2, 1, 1.
+    """
+    _check_method(method)
+    conf = np.asarray(joint_confidence, np.float64).reshape(-1)
+    k = len(conf)
+    if np.shape(time) != (k, k) or np.shape(distance) != (k, k):
+        raise ValueError(f"time and distance must be ({k}, {k}) for {k} joint confidences")
+    i, j = all_pairs(k).T
+    t, d = np.asarray(time, np.float64)[i, j], np.asarray(distance, np.float64)[i, j]
+    columns = {"svm4": (t, d, np.minimum(conf[i], conf[j]), np.maximum(conf[i], conf[j])),
+               "svm2": (t, d), "dg": (d,), "tg": (t,)}[method]
+    return np.stack(columns, 1) if k > 1 else np.zeros((0, len(columns)))
+
+
+def filter_unused_joints(candidates: Candidates) -> Candidates:
+    """h2: drop the joints left with no connection (section 5.2.2), re-indexing the edges."""
+    used = np.zeros(candidates.num_joints, bool)
+    used[candidates.edges.reshape(-1)] = True
+    return candidates.subset(np.nonzero(used)[0])
+
+
+class BodyDetector:
+    """The body detector g2: scores every pair of candidate joints.
+
+    Args:
+        method: ``svm4``, ``svm2``, ``dg`` or ``tg``.
+        weight: ``(F,)`` hyperplane normal in standardised feature space (SVMs only).
+        bias: the hyperplane offset (SVMs only).
+        mean, std: ``(F,)`` the feature standardisation learned on the training pairs.
+        dg_threshold, tg_threshold: the fixed thresholds of the unsupervised scores.
+        geodesic: keyword arguments of :func:`~linknet.geodesic.geodesic_features`
+            (``scale``, ``intensity_floor``).
+
+    ``training`` holds, after :func:`train_body_detector`, the statistics and out-of-fold joint
+    detections of stacked training (not saved in the state).
+    """
+
+    def __init__(self, method: str = "svm4", weight=None, bias=0.0, mean=None, std=None,
+                 dg_threshold: float = 0.95, tg_threshold: float = 0.25, geodesic: dict | None = None):
+        _check_method(method)
+        f = len(FEATURE_NAMES[method])
+        self.method = method
+        self.weight = torch.as_tensor(np.zeros(f) if weight is None else weight, dtype=torch.float64).reshape(f)
+        self.bias = torch.as_tensor(bias, dtype=torch.float64).reshape(())
+        self.mean = torch.as_tensor(np.zeros(f) if mean is None else mean, dtype=torch.float64).reshape(f)
+        self.std = torch.as_tensor(np.ones(f) if std is None else std, dtype=torch.float64).reshape(f)
+        self.dg_threshold, self.tg_threshold = float(dg_threshold), float(tg_threshold)
+        self.geodesic = dict(geodesic or {})
+        self.training: dict = {}
+        if method in SUPERVISED and weight is not None and float(self.weight.norm()) == 0:
+            raise ValueError("an SVM body detector needs a non-zero weight vector")
+
+    def confidence(self, features: np.ndarray) -> np.ndarray:
+        """Signed confidence of pairs from their features ``(P, F)`` -> ``(P,)`` (> 0: keep)."""
+        x = torch.as_tensor(np.asarray(features, np.float64)).reshape(-1, len(self.weight))
+        if self.method == "dg":
+            return (x[:, 0] - self.dg_threshold).numpy()
+        if self.method == "tg":
+            return (self.tg_threshold - x[:, 0]).numpy()
+        z = (x - self.mean) / self.std
+        return ((z @ self.weight + self.bias) / self.weight.norm()).numpy()
+
+    def score_pairs(self, grey: np.ndarray, joints: np.ndarray, joint_confidence: np.ndarray,
+                    features: tuple[np.ndarray, np.ndarray] | None = None
+                    ) -> tuple[np.ndarray, np.ndarray]:
+        """Every pair of candidate joints with its confidence (the PR curves of Figures 16, 19).
+
+        Args:
+            grey: ``(H, W)`` grey image in [0, 1], 0 = ink.
+            joints: ``(K, 2)`` candidate joints ``(x, y)``; joint_confidence: ``(K,)``.
+            features: precomputed ``(time, distance)`` of these joints (a cache), else computed.
+
+        Returns:
+            ``(pairs (P, 2), confidence (P,))``, all ``P = K (K - 1) / 2`` pairs ``i < j``.
+        """
+        conf = np.asarray(joint_confidence, np.float64).reshape(-1)
+        joints = np.asarray(joints, np.float64).reshape(-1, 2)
+        if len(joints) != len(conf):
+            raise ValueError("one confidence per joint")
+        if len(joints) < 2:
+            return np.zeros((0, 2), np.int64), np.zeros(0)
+        time, distance = features if features is not None else geodesic_features(grey, joints, **self.geodesic)
+        return all_pairs(len(joints)), self.confidence(pair_features(time, distance, conf, self.method))
+
+    def score(self, grey: np.ndarray, joints: np.ndarray, joint_confidence: np.ndarray,
+              features: tuple[np.ndarray, np.ndarray] | None = None) -> Candidates:
+        """g2: the candidates with the connections of positive confidence (all joints kept).
+
+        Follow with :func:`filter_unused_joints` (h2).
+        """
+        pairs, conf = self.score_pairs(grey, joints, joint_confidence, features)
+        keep = conf > 0
+        return Candidates(joints, joint_confidence, pairs[keep], conf[keep])
+
+    def to_state(self) -> dict:
+        """Plain tensors and numbers (``torch.load(weights_only=True)`` safe)."""
+        return {"method": self.method, "weight": self.weight.clone(), "bias": self.bias.clone(),
+                "mean": self.mean.clone(), "std": self.std.clone(),
+                "dg_threshold": self.dg_threshold, "tg_threshold": self.tg_threshold,
+                "geodesic": dict(self.geodesic)}
+
+    @classmethod
+    def from_state(cls, state: dict) -> "BodyDetector":
+        keys = {"method", "weight", "bias", "mean", "std", "dg_threshold", "tg_threshold", "geodesic"}
+        missing = keys - set(state)
+        if missing:
+            raise KeyError(f"body detector state lacks {', '.join(sorted(missing))}")
+        return cls(state["method"], state["weight"], state["bias"], state["mean"], state["std"],
+                   state["dg_threshold"], state["tg_threshold"], state["geodesic"])
+
+
+# --------------------------------------------------------------------------- training data
+
+
+def pair_truth(pairs: np.ndarray, joints: np.ndarray, joint_confidence: np.ndarray, label,
+               match_fraction: float = 0.02) -> tuple[np.ndarray, np.ndarray]:
+    """Which detected pairs are true connections, and which are scored at all.
+
+    A pair is true when both joints match true joints (within ``match_fraction`` of the image
+    diagonal, greedily by confidence, :func:`linknet.metrics.match_joints`) that share a true edge.
+    Pairs touching a detection on an ``extra_points`` entry (a tracer point) are not scored.
+
+    Returns:
+        ``(is_true (P,), scored (P,))`` bool.
+    """
+    truth = scoring_truth(label)
+    radius = match_radius(label.width, label.height, match_fraction)
+    match = match_joints(joints, joint_confidence, truth.linkage.joints, radius, truth.ignore_xy)
+    pairs = np.asarray(pairs, np.int64).reshape(-1, 2)
+    ends = match.pred_to_true[pairs]
+    true_edges = set(truth.linkage.edges)
+    is_true = np.array([a >= 0 and (int(a), int(b)) in true_edges
+                        for a, b in zip(ends.min(axis=1), ends.max(axis=1))], bool)
+    scored = ~np.any(ends == IGNORED, axis=1)
+    return is_true.reshape(-1), scored
+
+
+def _feature_key(grey: np.ndarray, joints: np.ndarray, geodesic: dict) -> str:
+    h = hashlib.sha1()
+    h.update(np.ascontiguousarray(grey, np.float32).tobytes())
+    h.update(str(grey.shape).encode())
+    h.update(np.ascontiguousarray(joints, np.float64).tobytes())
+    h.update(repr(sorted(geodesic.items())).encode())
+    return h.hexdigest()
+
+
+def cached_geodesic_features(grey: np.ndarray, joints: np.ndarray, geodesic: dict,
+                             cache: dict | None) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`geodesic_features` memoised in ``cache`` by image, joints and settings."""
+    if cache is None:
+        return geodesic_features(grey, joints, **geodesic)
+    key = _feature_key(grey, joints, geodesic)
+    if key not in cache:
+        cache[key] = geodesic_features(grey, joints, **geodesic)
+    return cache[key]
+
+
+def stacked_joint_detections(images: list[np.ndarray], labels: list,
+                             train_joints: Callable[[list[np.ndarray], list], JointDetectorLike],
+                             detect: Callable[[JointDetectorLike, np.ndarray], tuple[np.ndarray, np.ndarray]],
+                             folds: int = 5, seed: int = 0, progress: bool = False
+                             ) -> tuple[list[tuple[np.ndarray, np.ndarray]], np.ndarray]:
+    """Out-of-fold joint detections for every training image (Figure 8).
+
+    The images are split at random into ``folds`` near-equal folds; for each fold a joint detector
+    is trained on the other folds and detects the joints of this fold's images.
+
+    Returns:
+        ``(detections, fold)``: per image ``(xy (K, 2), confidence (K,))``, and ``(N,)`` the fold
+        of each image.
+    """
+    n = len(images)
+    if len(labels) != n:
+        raise ValueError("one label per image")
+    if n < 2 or folds < 2:
+        raise LinknetError(f"stacked training needs at least 2 images and 2 folds (got {n} images, "
+                           f"{folds} folds)", "bodies.folds")
+    folds = min(int(folds), n)
+    order = np.random.default_rng(seed).permutation(n)
+    fold = np.empty(n, np.int64)
+    for f, part in enumerate(np.array_split(order, folds)):
+        fold[part] = f
+    detections: list = [None] * n
+    steps = range(folds)
+    if progress:
+        from tqdm import tqdm
+        steps = tqdm(steps, desc="stacked joint detectors", unit="fold")
+    for f in steps:
+        train = np.nonzero(fold != f)[0]
+        detector = train_joints([images[i] for i in train], [labels[i] for i in train])
+        for i in np.nonzero(fold == f)[0]:
+            xy, conf = detect(detector, images[i])
+            detections[i] = (np.asarray(xy, np.float64).reshape(-1, 2), np.asarray(conf, np.float64).reshape(-1))
+    return detections, fold
+
+
+@dataclass
+class PairSamples:
+    """Body training data of a set of images: per image, the detections and their pair features."""
+
+    time: list[np.ndarray]          # (K, K) each
+    distance: list[np.ndarray]      # (K, K) each
+    joints: list[np.ndarray]        # (K, 2) each
+    joint_confidence: list[np.ndarray]  # (K,) each
+    is_true: list[np.ndarray]       # (P,) each
+    scored: list[np.ndarray]        # (P,) each
+
+    def features(self, method: str) -> tuple[np.ndarray, np.ndarray]:
+        """Stacked features ``(N, F)`` and labels ``(N,)`` in {-1, +1} of the scored pairs."""
+        xs = [pair_features(t, d, c, method)[s] for t, d, c, s in
+              zip(self.time, self.distance, self.joint_confidence, self.scored)]
+        ys = [np.where(y[s], 1.0, -1.0) for y, s in zip(self.is_true, self.scored)]
+        f = len(FEATURE_NAMES[method])
+        return (np.concatenate(xs) if xs else np.zeros((0, f))), (np.concatenate(ys) if ys else np.zeros(0))
+
+
+def pair_samples(images: list[np.ndarray], labels: list, detections: list, geodesic: dict | None = None,
+                 cache: dict | None = None, match_fraction: float = 0.02, progress: bool = False) -> PairSamples:
+    """Geodesic features and truth of every pair of the given detections, image by image."""
+    geodesic = dict(geodesic or {})
+    out = PairSamples([], [], [], [], [], [])
+    items = zip(images, labels, detections)
+    if progress:
+        from tqdm import tqdm
+        items = tqdm(items, total=len(images), desc="geodesic features", unit="image")
+    for grey, label, (xy, conf) in items:
+        time, distance = cached_geodesic_features(grey, xy, geodesic, cache)
+        is_true, scored = pair_truth(all_pairs(len(xy)), xy, conf, label, match_fraction)
+        for lst, v in zip((out.time, out.distance, out.joints, out.joint_confidence, out.is_true, out.scored),
+                          (time, distance, xy, conf, is_true, scored)):
+            lst.append(v)
+    return out
+
+
+def fit_body_detector(samples: PairSamples, method: str, svm_c: float = 1.0, balanced: bool = True,
+                      iterations: int = 200, dg_threshold: float = 0.95, tg_threshold: float = 0.25,
+                      geodesic: dict | None = None) -> tuple[BodyDetector, dict]:
+    """Fit the body SVM (or set up an unsupervised score) on pair samples.
+
+    The SVM is :func:`linknet.joints.fit_linear_svm` (squared hinge + L2, L-BFGS) on standardised
+    features. True connections are a few percent of all pairs; with ``balanced`` each positive
+    is counted ``round(negatives / positives)`` times, so both classes weigh the same in the
+    loss and the zero threshold keeps most true connections (the optimizer can only find
+    edges that survive g2).
+
+    Returns:
+        ``(detector, stats)`` with the pair counts and the SVM's objective per evaluation.
+    """
+    _check_method(method)
+    x, y = samples.features(method)
+    stats = {"pairs": int(len(y)), "true_pairs": int((y > 0).sum()), "losses": []}
+    if method not in SUPERVISED:
+        return BodyDetector(method, dg_threshold=dg_threshold, tg_threshold=tg_threshold, geodesic=geodesic), stats
+    if stats["true_pairs"] == 0 or stats["true_pairs"] == len(y):
+        raise LinknetError(f"body training needs true and false connections among the detected pairs "
+                           f"(got {stats['true_pairs']} true of {len(y)})", "bodies")
+    mean, std = x.mean(axis=0), x.std(axis=0)
+    std = np.where(std > 1e-12, std, 1.0)
+    z = (x - mean) / std
+    if balanced:
+        repeat = max(int(round((y < 0).sum() / (y > 0).sum())), 1)
+        z = np.concatenate([z] + [z[y > 0]] * (repeat - 1))
+        y = np.concatenate([y] + [y[y > 0]] * (repeat - 1))
+        stats["positive_weight"] = repeat
+    w, b, losses = fit_linear_svm(torch.from_numpy(z), torch.from_numpy(y), svm_c, iterations)
+    stats["losses"] = losses
+    return BodyDetector(method, w, b, mean, std, dg_threshold, tg_threshold, geodesic), stats
+
+
+def train_body_detector(images: list[np.ndarray], labels: list,
+                        train_joints: Callable[[list[np.ndarray], list], JointDetectorLike] | None = None,
+                        detect: Callable[[JointDetectorLike, np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None,
+                        method: str = "svm4", folds: int = 5, seed: int = 0, svm_c: float = 1.0,
+                        progress: bool = False, *, detections: list | None = None, balanced: bool = True,
+                        dg_threshold: float = 0.95, tg_threshold: float = 0.25,
+                        geodesic: dict | None = None, cache: dict | None = None,
+                        match_fraction: float = 0.02) -> BodyDetector:
+    """Stacked training of the body detector (section 5.2.1).
+
+    1. Out-of-fold joint detections of every image (:func:`stacked_joint_detections`), unless
+       ``detections`` are given (e.g. another method's ``detector.training["detections"]``).
+    2. Geodesic features and truth of every detected pair (:func:`pair_samples`; ``cache``
+       memoises the features across calls).
+    3. The SVM on those pairs (:func:`fit_body_detector`).
+
+    Returns:
+        The :class:`BodyDetector`; its ``training`` dict holds ``detections``, ``fold``, the pair
+        counts, the SVM objective (``losses``) and the training AP of the pairs.
+    """
+    _check_method(method)
+    fold = None
+    if detections is None:
+        if train_joints is None or detect is None:
+            raise ValueError("give train_joints and detect, or the out-of-fold detections")
+        detections, fold = stacked_joint_detections(images, labels, train_joints, detect, folds, seed, progress)
+    elif len(detections) != len(images):
+        raise ValueError("one detection set per image")
+    samples = pair_samples(images, labels, detections, geodesic, cache, match_fraction, progress)
+    detector, stats = fit_body_detector(samples, method, svm_c, balanced, dg_threshold=dg_threshold,
+                                        tg_threshold=tg_threshold, geodesic=geodesic)
+    x, y = samples.features(method)
+    stats["train_ap"] = average_precision(detector.confidence(x), y > 0, int((y > 0).sum()))
+    detector.training = dict(stats, detections=detections, fold=fold)
+    return detector
+
+
+# --------------------------------------------------------------------------- evaluation
+
+
+def evaluate_bodies(detector: BodyDetector, images: list[np.ndarray], labels: list, detections: list,
+                    match_fraction: float = 0.02, cache: dict | None = None) -> dict:
+    """Body AP (section 6.3) over every pair of the given joint detections.
+
+    A pair is a true positive when its joints match true joints that share a true edge, each true
+    edge once (:func:`linknet.metrics.match_edges`); the recall denominator is every true edge,
+    so true edges whose joints were not detected count as missed.
+
+    Returns:
+        ``{"ap": pooled AP, "ap_per_subset": {subset: AP}, "map": mean over subsets,
+        "true_edges": n, "pairs": n}``.
+    """
+    per_subset: dict[str, list] = {}
+    for grey, label, (xy, conf) in zip(images, labels, detections):
+        features = cached_geodesic_features(grey, xy, detector.geodesic, cache) if len(xy) > 1 else None
+        pairs, pconf = detector.score_pairs(grey, xy, conf, features)
+        truth = scoring_truth(label)
+        radius = match_radius(label.width, label.height, match_fraction)
+        match = match_joints(xy, conf, truth.linkage.joints, radius, truth.ignore_xy)
+        tp = match_edges(pairs, pconf, match.pred_to_true, truth.linkage.edges)
+        scored = ~np.any(match.pred_to_true[pairs] == IGNORED, axis=1) if len(pairs) else np.zeros(0, bool)
+        entry = per_subset.setdefault(label.subset or "all", [[], [], 0])
+        entry[0].append(pconf[scored])
+        entry[1].append(tp[scored])
+        entry[2] += len(truth.linkage.edges)
+    pooled = [np.concatenate(sum((e[0] for e in per_subset.values()), [])),
+              np.concatenate(sum((e[1] for e in per_subset.values()), [])),
+              sum(e[2] for e in per_subset.values())]
+    aps = {s: average_precision(np.concatenate(c), np.concatenate(t), n) for s, (c, t, n) in per_subset.items()}
+    return {"ap": average_precision(*pooled), "ap_per_subset": aps, "map": mean_average_precision(aps),
+            "true_edges": int(pooled[2]), "pairs": int(len(pooled[0]))}
+
+
+def body_training_options(config) -> dict:
+    """Keyword arguments of :func:`train_body_detector` from a :class:`~linknet.config.BodyConfig`."""
+    return {"method": config.method, "folds": config.folds, "svm_c": config.svm_c,
+            "balanced": config.balanced, "dg_threshold": config.dg_threshold,
+            "tg_threshold": config.tg_threshold,
+            "geodesic": {"scale": config.geodesic_scale, "intensity_floor": config.intensity_floor}}
