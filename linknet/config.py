@@ -55,6 +55,7 @@ class RenderConfig:
     textbook_count: int = 135
     sketchers: int = 25
     sketches_per_sketcher: int = 10
+    supersample: int = 2              # drawing resolution / output resolution (anti-aliasing)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,36 @@
+"""Benchmark: generating the 135-image textbook split (mechanisms, drawing, PNG + JSON) on one core.
+
+Target: under 15 s. There is no reference implementation to race, so ``reference_seconds`` is
+None; ``cpu_seconds`` (process time) is given beside the wall time because the machines are shared.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+
+def run(quick: bool) -> dict:
+    from linknet.config import Config
+    from linknet.data import generate_split, split_plan
+
+    import linknet.render  # noqa: F401  (imports are not part of the measured work)
+    import linknet.mechanisms  # noqa: F401
+
+    config = Config()
+    images = len(split_plan("textbook", config))
+    with tempfile.TemporaryDirectory() as tmp:
+        wall, cpu = time.perf_counter(), time.process_time()
+        generate_split("textbook", Path(tmp) / "textbook", config, progress=False)
+        wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    return {"generate_textbook_split": {"seconds": wall, "cpu_seconds": cpu, "reference_seconds": None,
+                                        "images": images, "target_seconds": 15}}
+
+
+if __name__ == "__main__":
+    import json
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+    print(json.dumps(run(quick="--quick" in sys.argv)))

@@ -1,0 +1,177 @@
+"""The synthetic datasets: the paper's MECH135 and MECHS250 stand-ins, generated and cached.
+
+Two splits, named as in the paper's evaluation:
+
+- ``textbook``: 135 figures spread evenly over the textbook and software style families of
+  :mod:`linknet.render`; three families are the designated test subsets, the rest train.
+- ``sketch``: 10 sketches by each of 25 sketchers; three sketchers are the designated test
+  subsets.
+
+Image ``k`` of a split is drawn from a generator seeded by ``(seed, split, k)`` alone, so a
+dataset is the same byte for byte on every run and any image can be regenerated on its own. A
+generated split is a SPEC dataset (``images/``, ``labels/``) plus ``dataset.json`` (what made
+it) and ``config.yaml`` (the resolved config); :func:`cached_split` keys it by a hash of
+everything that decides its pixels, so it is regenerated exactly when that changes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from linknet.config import Config, config_to_dict, save_config
+from linknet.errors import LinknetError
+from linknet.fileio import atomic_write_json, read_json, save_image
+from linknet.labels import Label, write_label
+
+SPLITS = ("textbook", "sketch")
+# Bump when this module changes what a split contains (naming, seeding, the label fields).
+DATA_VERSION = 1
+_SPLIT_CODE = {"textbook": 135, "sketch": 250}
+
+
+def _render():
+    import linknet.render as render  # heavy imports only when data is made
+
+    return render
+
+
+def split_subsets(split: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """``(train_subsets, test_subsets)`` of a split: style families or sketchers."""
+    r = _render()
+    if split == "textbook":
+        names, test = r.FAMILIES, r.TEST_FAMILIES
+    elif split == "sketch":
+        names, test = r.SKETCHERS, r.TEST_SKETCHERS
+    else:
+        raise LinknetError(f"unknown split {split!r} (known: {', '.join(SPLITS)})", "<split>")
+    return tuple(n for n in names if n not in test), tuple(test)
+
+
+def split_plan(split: str, config: Config, count: int | None = None) -> list[tuple[str, str]]:
+    """``(name, subset)`` of every image of a split, in generation order.
+
+    Subsets are interleaved (image k belongs to subset k mod S), so the first ``count`` images
+    of a split cover all subsets as evenly as ``count`` allows.
+    """
+    r, rc = _render(), config.render
+    if split == "textbook":
+        subsets, total = r.FAMILIES, rc.textbook_count
+    elif split == "sketch":
+        if not 1 <= rc.sketchers <= len(r.SKETCHERS):
+            raise LinknetError(f"render.sketchers must be 1..{len(r.SKETCHERS)}, got {rc.sketchers}", "<config>")
+        subsets, total = r.SKETCHERS[:rc.sketchers], rc.sketchers * rc.sketches_per_sketcher
+    else:
+        raise LinknetError(f"unknown split {split!r} (known: {', '.join(SPLITS)})", "<split>")
+    n = total if count is None else int(count)
+    if n < 1:
+        raise LinknetError(f"count must be at least 1, got {n}", "<count>")
+    s = len(subsets)
+    return [(f"{subsets[k % s]}_{k // s:03d}", subsets[k % s]) for k in range(n)]
+
+
+def make_sample(split: str, index: int, subset: str, config: Config, seed: int):
+    """Generate and draw image ``index`` of ``split``: ``(Rendering, Mechanism)``."""
+    from linknet.mechanisms import random_mechanism
+
+    g = config.generator
+    rng = np.random.default_rng([int(seed), _SPLIT_CODE[split], int(index)])
+    mech = random_mechanism(rng, g.width, g.height, min_joint_distance=g.min_joint_distance,
+                            margin=g.margin, partial_prob=g.partial_mechanism_prob)
+    rendering = _render().render(mech, subset, rng, g.width, g.height, scale=config.render.supersample)
+    return rendering, mech
+
+
+def _versions() -> dict:
+    import linknet.mechanisms as mechanisms
+
+    return {"data": DATA_VERSION, "render": _render().RENDER_VERSION,
+            "generator": int(getattr(mechanisms, "GENERATOR_VERSION", 0))}
+
+
+def split_key(split: str, config: Config, count: int | None = None, seed: int | None = None) -> dict:
+    """Everything that decides a generated split's bytes."""
+    return {"split": split, "seed": int(config.data.seed if seed is None else seed),
+            "count": len(split_plan(split, config, count)),
+            "generator": config_to_dict(config.generator), "render": config_to_dict(config.render),
+            "versions": _versions()}
+
+
+def split_hash(key: dict) -> str:
+    return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def generate_split(split: str, out: str | os.PathLike, config: Config, count: int | None = None,
+                   seed: int | None = None, progress: bool = True) -> Path:
+    """Write a split as a SPEC dataset at ``out``, atomically (a finished folder or none).
+
+    Args:
+        split: ``textbook`` or ``sketch``.
+        out: the dataset folder; an existing one is replaced.
+        config: its ``generator``, ``render`` and ``data.seed`` apply.
+        count: number of images (default: the split's size from ``config.render``).
+        seed: dataset seed (default ``config.data.seed``).
+        progress: show a tqdm progress bar.
+
+    Returns:
+        The path of the dataset folder.
+    """
+    from tqdm import tqdm
+
+    out = Path(out)
+    seed = int(config.data.seed if seed is None else seed)
+    plan = split_plan(split, config, count)
+    key = split_key(split, config, count, seed)
+    if out.exists() and not out.is_dir():
+        raise LinknetError("exists and is not a folder", out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    try:
+        (tmp / "images").mkdir(parents=True)
+        (tmp / "labels").mkdir()
+        g = config.generator
+        for index, (name, subset) in enumerate(tqdm(plan, desc=f"generate {split}", unit="img",
+                                                    disable=not progress)):
+            rendering, mech = make_sample(split, index, subset, config, seed)
+            save_image(tmp / "images" / f"{name}.png", rendering.image, compress_level=1)
+            label = Label(image=f"images/{name}.png", width=g.width, height=g.height,
+                          linkage=rendering.linkage, subset=subset, kind=rendering.kind,
+                          extra_points=rendering.extra_points, extra={"mechanism": mech.family})
+            write_label(tmp / "labels" / f"{name}.json", label)
+        save_config(tmp / "config.yaml", config)
+        atomic_write_json(tmp / "dataset.json", {**key, "hash": split_hash(key)})
+        old = out.parent / f".{out.name}.old-{os.getpid()}"
+        if out.exists():
+            os.replace(out, old)
+        os.replace(tmp, out)
+        if old.exists():
+            shutil.rmtree(old)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out
+
+
+def cached_split(split: str, config: Config, progress: bool = False) -> Path:
+    """The split under ``config.data.cache_dir``, generated only when missing or out of date.
+
+    The folder is ``<cache_dir>/<split>-<hash>``, the hash covering the seed, the generator and
+    render configs and the code versions, so a changed config gets its own folder.
+    """
+    key = split_key(split, config)
+    path = Path(config.data.cache_dir) / f"{split}-{split_hash(key)}"
+    stamp = path / "dataset.json"
+    if stamp.is_file():
+        try:
+            if read_json(stamp).get("hash") == split_hash(key):
+                return path
+        except LinknetError:
+            pass  # a damaged stamp: make the split again
+    return generate_split(split, path, config, progress=progress)
