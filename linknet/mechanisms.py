@@ -547,7 +547,7 @@ def _check_sweep(lk: Linkage, crank, sweep: float) -> None:
     dead point or lock-up), or :class:`_Reject`."""
     if sweep <= 0:
         return
-    motion = simulate(lk, crank, steps=72, span=sweep)
+    motion = simulate(lk, crank, steps=72, span=sweep, min_step=2e-3)
     if not motion.moving:
         raise _Reject
     lo, hi = motion.range
@@ -578,30 +578,34 @@ def _segments_cross(a1, b1, a2, b2) -> bool:
     return bool(np.any((d1 * d2 < 0) & (d3 * d4 < 0)))
 
 
-def _spacing_ok(joints, edges, extra, min_distance, edge_clearance) -> bool:
-    """No two points closer than min_distance; no joint near a bar it is not on."""
+def _closest(joints, edges, extra) -> tuple[float, float]:
+    """Closest two points (joints and extra points), closest joint to a bar it is not on."""
     pts = np.concatenate([joints, extra]) if len(extra) else joints
     diff = pts[:, None] - pts[None]
     dist = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
     np.fill_diagonal(dist, np.inf)
-    if dist.min() < min_distance:
-        return False
     if not edges:
-        return True
+        return float(dist.min()), np.inf
     e = np.asarray(edges)
     d = _segment_distances(joints, joints[e[:, 0]], joints[e[:, 1]])
-    incident = (e[None, :, 0] == np.arange(len(joints))[:, None]) | \
-        (e[None, :, 1] == np.arange(len(joints))[:, None])
-    return bool(d[~incident].min(initial=np.inf) >= edge_clearance)
+    index = np.arange(len(joints))[:, None]
+    incident = (e[None, :, 0] == index) | (e[None, :, 1] == index)
+    return float(dist.min()), float(d[~incident].min(initial=np.inf))
 
 
-def _placement(rng, pts: np.ndarray, box, min_distance, mirror=True, tilt=True,
+def _spacing_ok(joints, edges, extra, min_distance, edge_clearance) -> bool:
+    """No two points closer than min_distance; no joint near a bar it is not on."""
+    closest, clearance = _closest(joints, edges, extra)
+    return closest >= min_distance and clearance >= edge_clearance
+
+
+def _placement(rng, pts: np.ndarray, box, min_scale: float, mirror=True, tilt=True,
                min_fill=0.45):
     """A 2 x 3 affine map from draft units (y up) into ``box`` = (x0, y0, x1, y1) pixels.
 
     Mirror with probability 1/2; rotate by a few degrees mostly (ground stays low), sometimes
-    by any angle; scale to fill ``min_fill..1`` of the box, at least so that the closest two
-    points are ``min_distance`` apart.
+    by any angle; scale to fill ``min_fill..1`` of the box, and by at least ``min_scale``
+    (what keeps the closest points apart).
     """
     flip = np.diag([-1.0 if (mirror and rng.random() < 0.5) else 1.0, -1.0])  # y up -> y down
     if not tilt:
@@ -617,11 +621,7 @@ def _placement(rng, pts: np.ndarray, box, min_distance, mirror=True, tilt=True,
     span = np.maximum(hi - lo, 1e-9)
     x0, y0, x1, y1 = box
     fit = min((x1 - x0) / span[0], (y1 - y0) / span[1])
-    diff = pts[:, None] - pts[None]
-    dist = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
-    np.fill_diagonal(dist, np.inf)
-    need = min_distance / max(dist.min(), 1e-12)
-    low = max(min_fill * fit, need * 1.02)
+    low = max(min_fill * fit, min_scale * 1.001)
     if low > fit:
         raise _Reject
     s = rng.uniform(low, fit)
@@ -671,7 +671,9 @@ def _place_partial(rng, main: Linkage, extra: np.ndarray, box, min_distance,
     for _ in range(tries):
         try:
             frag, pts = _fragment(rng, min_distance)
-            m = _placement(rng, pts, box, min_distance, min_fill=0.3)
+            closest, clearance = _closest(pts, frag.edges, np.zeros((0, 2)))
+            need = max(min_distance / max(closest, 1e-12), 0.5 * min_distance / max(clearance, 1e-12))
+            m = _placement(rng, pts, box, need, min_fill=0.3)
         except _Reject:
             continue
         placed = _apply(m, pts)
@@ -729,8 +731,9 @@ def random_mechanism(rng: np.random.Generator, width: int = 800, height: int = 6
     names = list(FAMILY_WEIGHTS)
     weights = np.asarray([FAMILY_WEIGHTS[n] for n in names])
     sweep = np.radians(sweep_degrees)
+    # The family is drawn once: redrawing it on a rejection would favour the easy families.
+    fam = family or names[int(rng.choice(len(names), p=weights / weights.sum()))]
     for _ in range(max_tries):
-        fam = family or names[int(rng.choice(len(names), p=weights / weights.sum()))]
         with_partial = rng.random() < partial_prob
         box, partial_box = inner, None
         if with_partial:
@@ -750,7 +753,10 @@ def random_mechanism(rng: np.random.Generator, width: int = 800, height: int = 6
             lk = _check_draft(draft, min_plate_aspect)
             extra = np.asarray([p for p, _ in draft.extra]).reshape(-1, 2)
             pts = np.concatenate([lk.joints, extra])
-            m = _placement(rng, pts, box, min_joint_distance,
+            closest, clearance = _closest(lk.joints, lk.edges, extra)
+            need = max(min_joint_distance / max(closest, 1e-12),
+                       0.5 * min_joint_distance / max(clearance, 1e-12))
+            m = _placement(rng, pts, box, need,
                            tilt=fam not in ("jansen", "klann") or rng.random() < 0.5)
             placed = lk.transformed(m)
             extra_px = _apply(m, extra) if len(extra) else np.zeros((0, 2))
@@ -784,7 +790,7 @@ def _add_tracer(rng, draft: _Draft) -> None:
     p0, p1 = draft.p(b[0]), draft.p(b[1])
     base = p1 - p0
     n = np.array([-base[1], base[0]])
-    pt = p0 + rng.uniform(0.2, 0.8) * base + rng.choice([-1, 1]) * rng.uniform(0.3, 0.7) * n
+    pt = p0 + rng.uniform(0.2, 0.8) * base + rng.choice([-1, 1]) * rng.uniform(0.2, 0.5) * n
     draft.extra.append((pt, k))
 
 
