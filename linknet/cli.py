@@ -85,6 +85,40 @@ def _cmd_recognize(args) -> int:
     return 1 if failed else 0
 
 
+def _cmd_animate(args) -> int:
+    from linknet.animate import animate_file
+
+    failed = 0
+    for path in args.files:
+        out = Path(args.out) if args.out and len(args.files) == 1 else Path(path).with_suffix(".gif")
+        try:
+            gif = animate_file(path, out, crank=args.crank, rank=args.rank, image=args.image)
+        except LinknetError as e:
+            failed += 1
+            print(f"linknet: error: {e}", file=sys.stderr)
+            continue
+        print(f"{path}: animation -> {gif}, joint paths -> {gif.with_suffix('.csv')}")
+    return 1 if failed else 0
+
+
+def _cmd_export(args) -> int:
+    from linknet.candidates import read_recognition
+    from linknet.export import to_pylinkage_script
+    from linknet.fileio import atomic_write_bytes
+
+    _, _, solutions = read_recognition(args.file)
+    if not 1 <= args.rank <= len(solutions):
+        raise LinknetError(f"has {len(solutions)} solutions, no rank {args.rank}", args.file)
+    from linknet.animate import parse_crank
+
+    script = to_pylinkage_script(solutions[args.rank - 1].linkage, crank=parse_crank(args.crank, args.file),
+                                 source=args.file)
+    out = Path(args.out) if args.out else Path(args.file).with_suffix(".pylinkage.py")
+    atomic_write_bytes(out, script.encode())
+    print(f"wrote {out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="linknet", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -119,6 +153,21 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--animate", action="store_true", help="also write NAME.gif and NAME.csv of the motion")
     r.add_argument("--crank", default=None, help="driving crank as 'G,M' (ground pivot, moving joint)")
     r.set_defaults(func=_cmd_recognize)
+
+    a = sub.add_parser("animate", help="animated GIF (and CSV of joint paths) of a recognized mechanism")
+    a.add_argument("files", nargs="+", help="NAME.json files written by 'linknet recognize'")
+    a.add_argument("--out", default=None, help="GIF path (one input only; default NAME.gif beside it)")
+    a.add_argument("--crank", default=None, help="driving crank as 'G,M' (ground pivot, moving joint)")
+    a.add_argument("--rank", type=int, default=1, help="which solution to animate (1 = top)")
+    a.add_argument("--image", default=None, help="draw over this image instead of the one named in the JSON")
+    a.set_defaults(func=_cmd_animate)
+
+    x = sub.add_parser("export", help="a recognized solution as a pylinkage script")
+    x.add_argument("file", help="NAME.json written by 'linknet recognize'")
+    x.add_argument("--out", default=None)
+    x.add_argument("--rank", type=int, default=1)
+    x.add_argument("--crank", default=None)
+    x.set_defaults(func=_cmd_export)
     return p
 
 

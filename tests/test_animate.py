@@ -1,0 +1,81 @@
+import json
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from linknet.animate import animate_file, animate_linkage, motion_frames
+from linknet.candidates import Candidates, Solution, recognition_json
+from linknet.errors import LinknetError
+from linknet.export import dyad_order, to_pylinkage, to_pylinkage_script
+from linknet.kinematics import simulate
+from linknet.linkage import Linkage
+
+CRANK_ROCKER = Linkage([[200, 400], [230, 330], [480, 250], [520, 400]], [(0, 1), (1, 2), (2, 3)], [0, 3])
+# Stephenson III: a ternary coupler driving a dyad hung on a second ground pivot.
+WATT_LIKE = Linkage([[200, 400], [240, 340], [450, 300], [500, 400], [380, 200], [650, 250], [700, 400]],
+                    [(0, 1), (1, 2), (1, 4), (2, 4), (2, 3), (4, 5), (5, 6)], [0, 3, 6])
+
+
+def _write_recognition(tmp_path, linkage, name="m"):
+    cands = Candidates(linkage.joints, np.ones(linkage.num_joints))
+    data = recognition_json(str(tmp_path / f"{name}.png"), 800, 600, cands, [Solution(linkage, feasible=True)])
+    Image.new("RGB", (800, 600), "white").save(tmp_path / f"{name}.png")
+    p = tmp_path / f"{name}.json"
+    p.write_text(json.dumps(data))
+    return p
+
+
+def test_animation_gif_and_csv(tmp_path):
+    gif = animate_file(_write_recognition(tmp_path, CRANK_ROCKER), tmp_path / "m.gif")
+    im = Image.open(gif)
+    assert im.n_frames > 10
+    rows = (tmp_path / "m.csv").read_text().splitlines()
+    assert rows[0].startswith("crank_angle_deg,x0,y0")
+    path = np.array([[float(v) for v in r.split(",")] for r in rows[1:]])
+    # every pose keeps the bar lengths of the drawing
+    pos = path[:, 1:].reshape(len(path), -1, 2)
+    for i, j in CRANK_ROCKER.edges:
+        lengths = np.linalg.norm(pos[:, i] - pos[:, j], axis=1)
+        assert np.ptp(lengths) < 1e-2  # CSV is rounded to 1e-4 px
+
+
+def test_structure_is_reported_not_animated(tmp_path):
+    truss = Linkage([[100, 400], [200, 250], [300, 400]], [(0, 1), (1, 2)], [0, 2])
+    with pytest.raises(LinknetError, match="0 degrees of freedom"):
+        animate_file(_write_recognition(tmp_path, truss), tmp_path / "t.gif")
+    assert not (tmp_path / "t.gif").exists()
+
+
+def test_rocker_swings_back_and_forth():
+    double_rocker = Linkage([[200, 400], [150, 250], [450, 200], [600, 400]], [(0, 1), (1, 2), (2, 3)], [0, 3])
+    motion = simulate(double_rocker)
+    assert motion.moving and not motion.full_rotation and len(motion.dead_points) == 2
+    frames = motion_frames(motion)
+    turn = int(np.argmax(frames))
+    assert np.all(np.diff(frames[: turn + 1]) > 0) and np.all(np.diff(frames[turn:]) < 0)
+    assert frames[turn] == len(motion.angles) - 1 and frames[0] == 0
+
+
+def test_pylinkage_export_matches_linknet_motion():
+    pytest.importorskip("pylinkage")
+    pl_linkage, order = to_pylinkage(CRANK_ROCKER)
+    poses = list(pl_linkage.step(iterations=30))
+    lengths0 = CRANK_ROCKER.link_lengths()
+    for pose in poses:
+        pts = np.zeros((4, 2))
+        for k, xy in zip(order, pose):
+            pts[k] = xy
+        lk = Linkage(pts, CRANK_ROCKER.edges, CRANK_ROCKER.ground)
+        assert np.allclose(lk.link_lengths(), lengths0, atol=1e-6)
+    script = to_pylinkage_script(CRANK_ROCKER)
+    namespace = {}
+    exec(compile(script, "export.py", "exec"), namespace)
+    assert len(list(namespace["linkage"].step(iterations=5))) == 5
+
+
+def test_dyad_order_and_non_dyadic():
+    crank, steps = dyad_order(CRANK_ROCKER)
+    assert crank == (0, 1) and steps == [(2, 3, 1)] or steps[0][0] == 2
+    crank, steps = dyad_order(WATT_LIKE)
+    assert len(steps) == WATT_LIKE.num_joints - 4
