@@ -72,15 +72,14 @@ def train_joints(images, labels, config: Config, seed: int | None = None, progre
 
 def train(images: list[np.ndarray], labels: list, config: Config, progress: bool = False) -> Model:
     """Fit g1 on every image, and g2 by stacked k-fold learning on out-of-fold joint detections."""
-    from linknet.bodies import train_body_detector
+    from linknet.bodies import body_training_options, train_body_detector
 
     joints = train_joints(images, labels, config, progress=progress)
     bodies = train_body_detector(
         images, labels,
         train_joints=lambda ims, lbs: train_joints(ims, lbs, config),
         detect=lambda det, grey: detect_joints(det, grey, config),
-        method=config.bodies.method, folds=config.bodies.folds, seed=config.train.seed,
-        svm_c=config.bodies.svm_c, progress=progress)
+        seed=config.train.seed, progress=progress, **body_training_options(config.bodies))
     return Model(config, joints, bodies)
 
 
