@@ -141,6 +141,41 @@ class LoopClosure:
         return pos, bool(ok), self.length_error(pos)
 
 
+    def newton(self, positions: np.ndarray, tol: float, max_iter: int = 6):
+        """Gauss-Newton corrector that gives up fast: for continuation, where a failure only
+        means "take a smaller step".
+
+        Each iteration must shrink the largest residual at least fourfold (quadratic convergence
+        from a good predictor does far better); otherwise, or after ``max_iter`` iterations, it
+        returns unconverged.
+
+        Returns:
+            ``(positions (N, 2), converged, residual)`` as :meth:`solve`.
+        """
+        pos = np.array(positions, dtype=np.float64, copy=True)
+        if not len(self.ei) or not len(self.free):
+            return pos, True, self.length_error(pos)
+        r = self.residual(pos)
+        err = np.abs(r).max()
+        for _ in range(max_iter):
+            if err <= tol:
+                return pos, True, self.length_error(pos)
+            jac = self.jacobian(pos)
+            a = jac.T @ jac
+            a.flat[:: a.shape[0] + 1] += 1e-12 * (np.trace(a) + 1e-300)
+            try:
+                step = np.linalg.solve(a, -(jac.T @ r))
+            except np.linalg.LinAlgError:
+                break
+            pos[self.free] += step.reshape(-1, 2)
+            r = self.residual(pos)
+            new_err = np.abs(r).max()
+            if not new_err < 0.25 * err and new_err > tol:
+                break
+            err = new_err
+        return pos, bool(err <= tol), self.length_error(pos)
+
+
 def _lengths(linkage: Linkage, lengths) -> np.ndarray:
     if lengths is None:
         return linkage.link_lengths()
@@ -335,7 +370,7 @@ def _sweep(drive: _CrankDrive, pos0, theta0, direction, grid, limit, min_step, s
         drive.place(trial, new_theta)
         predicted = pos[free] + direction * step * tangent
         trial[free] = predicted
-        trial, ok, err = system.solve(trial, tol=tol, max_iter=8)
+        trial, ok, err = system.newton(trial, tol=tol)
         if ok:
             moved = np.abs(trial[free] - pos[free]).max(initial=0.0)
             corrected = np.abs(trial[free] - predicted).max(initial=0.0)
@@ -399,6 +434,8 @@ def simulate(linkage: Linkage, crank: tuple[int, int] | None = None, steps: int 
                 best = (width, motion)
         return best[1]
     g, m = int(crank[0]), int(crank[1])
+    if g not in linkage.ground and m in linkage.ground:
+        g, m = m, g  # given as (moving joint, ground pivot)
     crank = (g, m)
     if g not in linkage.ground or m in linkage.ground or (min(g, m), max(g, m)) not in linkage.edges:
         raise LinknetError(f"crank ({g}, {m}) is not a link from a ground pivot to a moving joint")

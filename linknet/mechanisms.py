@@ -58,6 +58,9 @@ class Mechanism:
         return self.linkage.bodies
 
 
+# Bump when the same seed would give different mechanisms: cached datasets are regenerated.
+GENERATOR_VERSION = 1
+
 FOURBAR_CLASSES = ("crank-rocker", "double-crank", "double-rocker", "triple-rocker")
 
 FAMILIES = (
