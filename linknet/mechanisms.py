@@ -407,20 +407,19 @@ def _family_eightbar_triad(rng):
     draft, f = _fourbar(rng, "crank-rocker")
     p = _point_on_body(rng, draft, f["coupler"])
     q = _point_on_body(rng, draft, f["rocker"])
-    size = draft.size
-    centre = (draft.p(p) + draft.p(q)) / 2 + rng.normal(0, 0.15, 2) * size
     g = _ground_near(rng, draft, q)
     anchors = [p, q, g]
-    offsets = rng.uniform(0.25, 0.4) * size
-    tri = []
-    for k, anchor in enumerate(anchors):
-        direction = draft.p(anchor) - centre
-        direction = direction / max(np.hypot(*direction), 1e-9)
-        spin = rng.uniform(-0.5, 0.5)
-        rot = np.array([[np.cos(spin), -np.sin(spin)], [np.sin(spin), np.cos(spin)]])
-        tri.append(draft.joint(centre + rot @ direction * offsets))
-    if not _plate_ok(np.asarray([draft.p(t) for t in tri]), 0.12):
+    corners = np.asarray([draft.p(x) for x in anchors])
+    if not _plate_ok(corners, 0.12):
         raise _Reject
+    # The floating plate is a shrunken, turned copy of the anchors' triangle, so that the three
+    # binaries fan out to their anchors without crossing it; unturned, the three binaries would
+    # meet in one point (a singular, shaky triad).
+    centre = corners.mean(axis=0)
+    shrink = rng.uniform(0.3, 0.5)
+    spin = rng.uniform(0.3, 0.6) * rng.choice([-1.0, 1.0])
+    rot = np.array([[np.cos(spin), -np.sin(spin)], [np.sin(spin), np.cos(spin)]])
+    tri = [draft.joint(centre + rot @ (corner - centre) * shrink) for corner in corners]
     draft.body(*tri)
     for t, anchor in zip(tri, anchors):
         draft.body(anchor, t)
