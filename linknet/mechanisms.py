@@ -372,14 +372,15 @@ def _family_stephenson3(rng):
     g1 = draft.joint([0.0, 0.0], ground=True)
     g2 = draft.joint([w, rng.uniform(-0.15, 0.15)], ground=True)
     c = draft.joint(draft.p(g2) + rng.uniform(0.2, 0.35) * _unit(rng.uniform(0, 2 * np.pi)))
-    # T1 stands on G1 (a1 high, a2 low and forward); T2 rides the crank, b1 high, b2 towards a2,
-    # so the two binaries a1-b1 and a2-b2 run across like the couplers of a four-bar.
+    # T1 stands on G1 (a1 high, a2 low and forward); T2 rises from the crank tip up and back
+    # (b1 high, b2 lower towards a2), so that the binaries a1-b1 and a2-b2 run across.
     rho1 = rng.uniform(0.7, 1.0)
     a1 = draft.joint(_unit(np.radians(rng.uniform(80, 110))) * rho1)
     a2 = draft.joint(_unit(np.radians(rng.uniform(25, 55))) * rng.uniform(0.35, 0.6))
-    b1 = draft.joint([w * rng.uniform(0.55, 0.9), rho1 * rng.uniform(0.9, 1.2)])
-    b2 = draft.joint(draft.p(a2) + (draft.p(c) - draft.p(a2)) * rng.uniform(0.45, 0.7)
-                     + [0.0, rng.uniform(0.15, 0.35)])
+    phi1 = np.radians(rng.uniform(95, 120))
+    phi2 = phi1 + np.radians(rng.uniform(35, 65))
+    b1 = draft.joint(draft.p(c) + _unit(phi1) * rho1 * rng.uniform(0.9, 1.2))
+    b2 = draft.joint(draft.p(c) + _unit(phi2) * rng.uniform(0.4, 0.6))
     draft.body(g2, c)
     draft.body(g1, a1, a2)
     draft.body(c, b1, b2)
