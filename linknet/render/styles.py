@@ -44,6 +44,7 @@ class FigureStyle:
     text_size: float = 18.0
     text_colour: RGB = (0, 0, 0)
     link_numbers: bool = False
+    lengths_prob: float = 0.0
     dimension_prob: float = 0.0
     angle_prob: float = 0.0
     omega_prob: float = 0.0
@@ -185,7 +186,8 @@ def sample_style(family: str, rng: np.random.Generator) -> FigureStyle:
         s = replace(s, bar_fill=(g, g, g), plate_fill=(g + 20, g + 20, g + 20),
                     ground=str(rng.choice(["bearing", "block"])))
     elif family == "stick_diagram":
-        s = replace(s, ground=str(rng.choice(["triangle", "hatched_base"])),
+        s = replace(s, text_colour=tuple(int(v) for v in rng.choice([(0, 0, 0), (0, 0, 0), (30, 60, 200), (40, 140, 40)])),
+                    lengths_prob=0.2, ground=str(rng.choice(["triangle", "hatched_base"])),
                     plate=str(rng.choice(["filled", "hatched", "outlined"])), pin=str(rng.choice(["dot", "ring"])))
     elif family == "vector_loop":
         s = replace(s, palette=tuple(rng.permutation(np.asarray(s.palette)).tolist()))
@@ -195,7 +197,9 @@ def sample_style(family: str, rng: np.random.Generator) -> FigureStyle:
                     jpeg=int(rng.integers(30, 70)), skew_deg=float(rng.uniform(0.5, 2.0)))
     elif family == "coloured_course":
         s = replace(s, palette=tuple(rng.permutation(np.asarray(s.palette)).tolist()),
-                    grid=str(rng.choice(["squares", "squares", "none"])))
+                    grid=str(rng.choice(["squares", "squares", "none"])), pin=str(rng.choice(["ring", "ring", "none"])))
+        if s.pin == "none":  # thick round-capped coloured strokes meeting at bare junctions
+            s = replace(s, bar_width=float(rng.uniform(3.5, 5.0)), lengths_prob=0.8, face="sans")
     elif family == "plate_diagram":
         s = replace(s, plate=str(rng.choice(["filled", "outlined"])))
     elif family == "simulator":

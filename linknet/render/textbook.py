@@ -200,8 +200,8 @@ def ground_direction(linkage: Linkage, g: int) -> np.ndarray:
     dirs = [unit(linkage.joints[j if i == g else i] - p) for i, j in linkage.edges if g in (i, j)]
     cands = [np.array([0.0, 1.0]), np.array([-0.7071, 0.7071]), np.array([0.7071, 0.7071]),
              np.array([1.0, 0.0]), np.array([-1.0, 0.0]), np.array([0.0, -1.0])]
-    for c in cands:
-        if all(float(c @ d) < 0.55 for d in dirs):
+    for c, room in zip(cands, (0.85, 0.6, 0.6, 0.5, 0.5, 0.5)):
+        if all(float(c @ d) < room for d in dirs):
             return c
     return min(cands, key=lambda c: max(float(c @ d) for d in dirs))
 
@@ -308,6 +308,17 @@ def draw_letters(pen, linkage: Linkage, extra: np.ndarray, style: FigureStyle, r
             pen.text(xy, letters[m % len(letters)], style.face, size, style.text_colour)
 
 
+def draw_link_lengths(pen, linkage: Linkage, style: FigureStyle, rng) -> None:
+    """Each link's length printed beside its middle, in the link's colour."""
+    unit_px = rng.uniform(3.0, 12.0)
+    for b, (i, j) in enumerate(linkage.edges):
+        p, q = linkage.joints[i], linkage.joints[j]
+        mid = (p + q) / 2 + perp(unit(q - p)) * style.text_size * 0.8 * rng.choice([-1, 1])
+        if clear_of(linkage.joints, mid, style.text_size + style.pin_radius):
+            colour = body_colour(style, next((k for k, body in enumerate(linkage.bodies) if i in body and j in body), 0))
+            pen.text(mid, f"{np.linalg.norm(q - p) / unit_px:.1f}", style.face, style.text_size * 0.75, colour)
+
+
 def draw_link_numbers(pen, linkage: Linkage, style: FigureStyle, rng) -> None:
     for b, body in enumerate(linkage.bodies):
         pts = linkage.joints[list(body)]
@@ -371,6 +382,10 @@ def draw_caption(pen, style: FigureStyle, rng, width: int, height: int, family: 
     title = next((v for k, v in kinds.items() if family.startswith(k)), "Planar linkage")
     words = ["in the position shown", "with crank 2 driving", "kinematic diagram", "(schematic)", ""]
     text = f"Fig. {int(rng.integers(1, 12))}.{int(rng.integers(1, 40))}  {title} {rng.choice(words)}".strip()
+    if rng.random() < 0.3:
+        pen.text((width / 2 + rng.uniform(-40, 40), rng.uniform(18, 30)), f"Analysis of the {title}", style.face,
+                 style.text_size * 1.2, style.text_colour)
+        return
     y = height - rng.uniform(14, 24)
     pen.text((width / 2 + rng.uniform(-60, 60), y), text, style.face, style.text_size * 0.8, style.text_colour)
 
@@ -479,6 +494,8 @@ def draw_figure(pen, mech: Mechanism, linkage: Linkage, extra: np.ndarray, style
     draw_letters(pen, linkage, extra, style, rng)
     if style.link_numbers:
         draw_link_numbers(pen, linkage, style, rng)
+    if rng.random() < style.lengths_prob:
+        draw_link_lengths(pen, linkage, style, rng)
     crank_g, crank_m = mech.crank
     sub = "2"
     if rng.random() < style.angle_prob:
