@@ -18,7 +18,9 @@ How one mechanism is made (every random choice from the caller's numpy Generator
    the bars they are not on.
 4. Optionally a coupler tracer point, and an unlabelled partial mechanism beside it.
 
-A draft that fails a check is redrawn (rejection sampling); the rates are small (see the tests).
+A draft that fails a check is redrawn (rejection sampling). Most rejections are cheap (a
+dyad that cannot close, joints too crowded to keep apart at any scale that fits); the family is
+drawn once, so the mix of families does not depend on how often each is rejected.
 """
 
 from __future__ import annotations

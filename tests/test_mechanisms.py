@@ -185,3 +185,17 @@ def test_bad_requests_are_user_errors():
         random_mechanism(np.random.default_rng(0), family="tenbar")
     with pytest.raises(LinknetError, match="no room"):
         random_mechanism(np.random.default_rng(0), width=100, height=100, margin=40)
+
+
+LINKS = {"fourbar": 4, "watt1": 6, "watt2": 6, "stephenson1": 6, "stephenson2": 6,
+         "stephenson3": 6, "eightbar-quaternary": 8, "eightbar-triad": 8, "jansen": 8, "klann": 6}
+
+
+@pytest.mark.parametrize("family", [f for f in FAMILIES if f != "dyads"])
+def test_families_have_their_number_of_links(family):
+    m = random_mechanism(np.random.default_rng(11), family=family, partial_prob=0.0)
+    links = len(m.linkage.bodies) + 1  # the frame is implicit
+    assert links == LINKS[family.split("-")[0] if family.startswith("fourbar") else family]
+    ground = len(m.linkage.ground)
+    assert ground == {"watt1": 2, "stephenson1": 2, "stephenson3": 2, "jansen": 2}.get(
+        family, 2 if family.startswith("fourbar") else 3)
