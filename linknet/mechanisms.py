@@ -640,7 +640,7 @@ def _apply(m, pts):
     return pts @ m[:, :2].T + m[:, 2]
 
 
-def _fragment(rng, min_distance) -> tuple[Linkage, np.ndarray]:
+def _fragment(rng) -> tuple[Linkage, np.ndarray]:
     """A few connected bodies of another random mechanism (maybe with a ground pivot), in draft
     units: a partial depiction of another machine."""
     for _ in range(50):
@@ -675,7 +675,7 @@ def _place_partial(rng, main: Linkage, extra: np.ndarray, box, min_distance,
     main_pts = np.concatenate([main.joints, extra]) if len(extra) else main.joints
     for _ in range(tries):
         try:
-            frag, pts = _fragment(rng, min_distance)
+            frag, pts = _fragment(rng)
             closest, clearance = _closest(pts, frag.edges, np.zeros((0, 2)))
             need = max(min_distance / max(closest, 1e-12), 0.5 * min_distance / max(clearance, 1e-12))
             m = _placement(rng, pts, box, need, min_fill=0.3)
