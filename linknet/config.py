@@ -108,7 +108,7 @@ class BodyConfig:
     balanced: bool = True            # weigh true and false connections equally in the SVM loss
     dg_threshold: float = 0.95       # unsupervised |d_g| keeps pairs above this
     tg_threshold: float = 0.25       # unsupervised |t_g| keeps pairs below this
-    geodesic_scale: int = 2          # coarse grid (px) for far pairs; 1 = exact full resolution
+    geodesic_scale: int | None = None  # coarsest grid cell (px); None: by image size; 1: exact
     intensity_floor: float = 0.02    # cost of black ink in the geodesic landscape
 
 @dataclass(frozen=True)
