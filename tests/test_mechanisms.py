@@ -132,7 +132,8 @@ def test_four_bars_have_their_grashof_class(family):
             assert len(motion.dead_points) == 2
 
 
-@pytest.mark.parametrize("family", ["watt1", "stephenson3", "eightbar-triad", "jansen", "klann"])
+@pytest.mark.parametrize("family", ["watt1", "stephenson1", "stephenson3", "eightbar-quaternary",
+                                    "eightbar-triad", "jansen", "klann", "dyads"])
 def test_generated_mechanisms_move_with_constant_lengths(family):
     m = random_mechanism(np.random.default_rng(3), family=family)
     lk = m.linkage
