@@ -46,6 +46,7 @@ class GeneratorConfig:
     extra_point_prob: float = 0.3     # a coupler tracer point drawn like a pin
     min_plate_aspect: float = 0.08    # triangle area / longest side^2 of every plate's joints
     sweep_degrees: float = 10.0       # the crank moves at least this far both ways when drawn
+    full_rotation_prob: float = 0.0   # six- and eight-bars whose crank must turn fully round
 
 
 @dataclass(frozen=True)

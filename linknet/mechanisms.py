@@ -708,7 +708,8 @@ def random_mechanism(rng: np.random.Generator, width: int = 800, height: int = 6
                      family: str | None = None, min_joint_distance: float = 24.0,
                      margin: float = 40.0, partial_prob: float = 0.2,
                      extra_point_prob: float = 0.3, min_plate_aspect: float = 0.08,
-                     sweep_degrees: float = 10.0, max_tries: int = 500) -> Mechanism:
+                     sweep_degrees: float = 10.0, full_rotation_prob: float = 0.0,
+                     max_tries: int = 500) -> Mechanism:
     """A random valid, assembled 1-DOF mechanism placed inside a ``width`` x ``height`` image.
 
     Args:
@@ -723,6 +724,8 @@ def random_mechanism(rng: np.random.Generator, width: int = 800, height: int = 6
         min_plate_aspect: triangle area over longest side squared, for every three joints of a
             plate (rejects collinear ternary links).
         sweep_degrees: the crank must move this far both ways from the drawn pose.
+        full_rotation_prob: probability that a six- or eight-bar's crank must turn fully round,
+            as designers want of a driven crank.
         max_tries: drafts drawn before giving up.
 
     Returns:
@@ -738,6 +741,8 @@ def random_mechanism(rng: np.random.Generator, width: int = 800, height: int = 6
     sweep = np.radians(sweep_degrees)
     # The family is drawn once: redrawing it on a rejection would favour the easy families.
     fam = family or names[int(rng.choice(len(names), p=weights / weights.sum()))]
+    # Four-bars are assembled in their Grashof class: their cranks turn or rock by design.
+    must_turn = not fam.startswith("fourbar") and rng.random() < full_rotation_prob
     for _ in range(max_tries):
         with_partial = rng.random() < partial_prob
         box, partial_box = inner, None
@@ -771,6 +776,9 @@ def random_mechanism(rng: np.random.Generator, width: int = 800, height: int = 6
             # Four-bars are assembled inside their class's range already.
             if not fam.startswith("fourbar"):
                 _check_sweep(placed, draft.crank, sweep)
+                if must_turn and not simulate(placed, draft.crank, steps=36,
+                                              min_step=2e-3).full_rotation:
+                    raise _Reject
         except _Reject:
             continue
         partial = None
@@ -806,4 +814,5 @@ def build(cfg, rng: np.random.Generator, family: str | None = None) -> Mechanism
                             partial_prob=cfg.partial_mechanism_prob,
                             extra_point_prob=cfg.extra_point_prob,
                             min_plate_aspect=cfg.min_plate_aspect,
-                            sweep_degrees=cfg.sweep_degrees)
+                            sweep_degrees=cfg.sweep_degrees,
+                            full_rotation_prob=cfg.full_rotation_prob)

@@ -200,3 +200,11 @@ def test_families_have_their_number_of_links(family):
     ground = len(m.linkage.ground)
     assert ground == {"watt1": 2, "stephenson1": 2, "stephenson3": 2, "jansen": 2}.get(
         family, 2 if family.startswith("fourbar") else 3)
+
+
+def test_full_rotation_can_be_required():
+    for family in ("stephenson3", "eightbar-triad", "dyads"):
+        for seed in range(3):
+            m = random_mechanism(np.random.default_rng(seed), family=family,
+                                 full_rotation_prob=1.0)
+            assert simulate(m.linkage, m.crank, steps=72).full_rotation
