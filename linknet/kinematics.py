@@ -349,7 +349,7 @@ class _CrankDrive:
 def _sweep(drive: _CrankDrive, pos0, theta0, direction, grid, limit, min_step, scale):
     """Continue from ``theta0`` towards ``theta0 + direction * limit``.
 
-    Records the pose at every grid angle passed. Returns ``(angles, poses, residuals, reached,
+    Records the pose at every grid angle passed and at the end. Returns ``(angles, poses, residuals, reached,
     complete, last_pose)``: the final angle reached, whether the whole ``limit`` was covered, and
     the pose there.
     """
@@ -362,7 +362,7 @@ def _sweep(drive: _CrankDrive, pos0, theta0, direction, grid, limit, min_step, s
     k_next = 1
     tol = 1e-10 * scale
     while direction * (end - theta) > 1e-12:
-        target = theta0 + direction * k_next * grid
+        target = theta0 + direction * min(k_next * grid, limit)  # grid angles, then the end
         step = min(h, direction * (target - theta))
         tangent = drive.tangent(pos, theta)
         trial = pos.copy()

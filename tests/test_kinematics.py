@@ -163,3 +163,10 @@ def test_span_limits_the_sweep():
     lo, hi = motion.range
     assert hi - 1.0 == pytest.approx(np.radians(10)) and 1.0 - lo == pytest.approx(np.radians(10))
     assert not motion.dead_points and not motion.full_rotation
+
+
+def test_span_off_the_grid_stops_at_the_span():
+    motion = simulate(four_bar(30, 90, 80), (0, 1), steps=36, span=0.25)
+    assert motion.range[1] - 1.0 == pytest.approx(0.25) and 1.0 - motion.range[0] == pytest.approx(0.25)
+    assert motion.angles[-1] == pytest.approx(1.25) and motion.angles[0] == pytest.approx(0.75)
+    assert len(motion.angles) == 5  # 0.75, 1 - 10 deg, 1, 1 + 10 deg, 1.25
