@@ -41,7 +41,8 @@ class Mechanism:
 
     - ``linkage``: joints (the assembled pose), edges, ground pivots: exactly what is labelled.
     - ``family``: e.g. ``fourbar-crank-rocker``, ``watt1``, ``stephenson3``, ``jansen``.
-    - ``crank``: (ground pivot, moving joint) of the driving binary link.
+    - ``crank``: (ground pivot, moving joint) of the driving link: a short binary link, except
+      in ``stephenson1``, whose two grounded links are both ternary plates.
     - ``extra_points`` ``(K, 2)``: points drawn like pins that are not joints (coupler tracer
       points, feet), each rigidly attached to the body ``extra_bodies[k]`` (a tuple of joints).
     - ``partial``: an unlabelled second, partial mechanism drawn beside it, or None.
@@ -65,6 +66,10 @@ GENERATOR_VERSION = 1
 
 FOURBAR_CLASSES = ("crank-rocker", "double-crank", "double-rocker", "triple-rocker")
 
+# Four-bars by Grashof class (change-point four-bars are excluded); Watt I (binary frame) and
+# Watt II (ternary frame); Stephenson I (frame binary between the ternaries), II (ternary frame),
+# III (frame binary in the two-binary path: non-dyadic); eight-bars with a quaternary coupler or
+# an Assur triad (non-dyadic); Jansen's and Klann's legs; four-bars with 1-3 random dyads.
 FAMILIES = (
     "fourbar-crank-rocker",
     "fourbar-double-crank",
