@@ -422,4 +422,5 @@ def body_training_options(config) -> dict:
     return {"method": config.method, "folds": config.folds, "svm_c": config.svm_c,
             "balanced": config.balanced, "dg_threshold": config.dg_threshold,
             "tg_threshold": config.tg_threshold,
-            "geodesic": {"scale": config.geodesic_scale, "intensity_floor": config.intensity_floor}}
+            "geodesic": {"scale": config.geodesic_scale, "intensity_floor": config.intensity_floor,
+                         "paper_white": config.paper_white}}

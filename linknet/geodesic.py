@@ -11,6 +11,11 @@ Conventions (the paper leaves them open; these are the choices made here):
   ``(I_a + I_b) / 2`` times the step length (1 or sqrt 2). For unit steps this is exactly Eq. 2
   (half weight at both ends, full weight inside); diagonal steps are weighted by their length,
   so a path through white costs its geometric length.
+* **Paper level.** With ``paper_white`` (default) intensities are first divided by the paper's
+  grey level, the median intensity (most of a figure is background), and clipped at 1: the
+  worst case of the normalisation is "a line of white pixels", and on a tinted page or a grey
+  scan the paper is that white. Without it the tint would shift every normalized time by a
+  factor that differs from image to image.
 * **Intensity floor.** Costs are ``max(I, intensity_floor)`` (default 0.02): with raw intensities
   a path along black ink is free, every wandering ink path ties with the direct one and the
   path length of Eq. 3 is undefined. With the floor, ink is 50 times cheaper than paper and the
@@ -67,11 +72,16 @@ def octile_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return d.max(axis=-1) + SQRT2_MINUS_1 * d.min(axis=-1)
 
 
-def _cost_image(grey: np.ndarray, intensity_floor: float) -> np.ndarray:
+def _cost_image(grey: np.ndarray, intensity_floor: float, paper_white: bool) -> np.ndarray:
     grey = np.asarray(grey)
     if grey.ndim != 2:
         raise ValueError(f"geodesic features need a grey (H, W) image, got shape {grey.shape}")
-    return np.maximum(np.clip(grey.astype(np.float64), 0.0, 1.0), intensity_floor)
+    cost = np.clip(grey.astype(np.float64), 0.0, 1.0)
+    if paper_white:
+        paper = float(np.median(cost))
+        if paper > 0:
+            cost = np.minimum(cost / paper, 1.0)
+    return np.maximum(cost, intensity_floor)
 
 
 def _pixels(joints: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -108,7 +118,8 @@ def _normalize(time: np.ndarray, length: np.ndarray, rc: np.ndarray, cost: np.nd
 
 
 def geodesic_features_reference(grey: np.ndarray, joints: np.ndarray,
-                                intensity_floor: float = INTENSITY_FLOOR) -> tuple[np.ndarray, np.ndarray]:
+                                intensity_floor: float = INTENSITY_FLOOR, paper_white: bool = True
+                                ) -> tuple[np.ndarray, np.ndarray]:
     """The straightforward computation: one full-image MCP per joint, every pair both ways.
 
     The definition :func:`geodesic_features` is checked against (and its benchmark reference).
@@ -122,7 +133,7 @@ def geodesic_features_reference(grey: np.ndarray, joints: np.ndarray,
     Returns:
         ``(time, distance)``, each ``(K, K)``: normalized geodesic time and distance.
     """
-    cost = _cost_image(grey, intensity_floor)
+    cost = _cost_image(grey, intensity_floor, paper_white)
     rc = _pixels(joints, cost.shape)
     k = len(rc)
     time, length = np.zeros((k, k)), np.zeros((k, k))
@@ -137,7 +148,8 @@ def geodesic_features_reference(grey: np.ndarray, joints: np.ndarray,
 
 def geodesic_features(grey: np.ndarray, joints: np.ndarray, *, scale: int | None = None,
                       near_radius: float | None = None, margin: float | None = None,
-                      intensity_floor: float = INTENSITY_FLOOR) -> tuple[np.ndarray, np.ndarray]:
+                      intensity_floor: float = INTENSITY_FLOOR, paper_white: bool = True
+                      ) -> tuple[np.ndarray, np.ndarray]:
     """Normalized geodesic time (Eq. 1-2) and distance (Eq. 3-4) for every pair of joints.
 
     The stages of the bounded search are listed in the module docstring.
@@ -154,6 +166,7 @@ def geodesic_features(grey: np.ndarray, joints: np.ndarray, *, scale: int | None
         margin: the crop around the joints' bounding box, pixels; default 5 % of the image
             diagonal.
         intensity_floor: the cost of black ink (see the module docstring).
+        paper_white: divide intensities by the paper's level (the median) first.
 
     Returns:
         ``(time, distance)``, each ``(K, K)`` symmetric: normalized geodesic time in
@@ -161,7 +174,7 @@ def geodesic_features(grey: np.ndarray, joints: np.ndarray, *, scale: int | None
         distance in ``(0, 1]`` (high: the cheapest path is nearly straight). The diagonal holds
         time 0 and distance 1.
     """
-    cost = _cost_image(grey, intensity_floor)
+    cost = _cost_image(grey, intensity_floor, paper_white)
     h, w = cost.shape
     diagonal = math.hypot(h, w)
     near_radius = 0.075 * diagonal if near_radius is None else float(near_radius)

@@ -110,3 +110,13 @@ def test_degenerate_inputs():
     with pytest.raises(ValueError, match="grey"):
         geodesic_features(np.ones((4, 4, 3)), np.zeros((2, 2)))
     assert math.isclose(float(octile_distance([0, 0], [3, 4])), 4 + 3 * (math.sqrt(2) - 1))
+
+
+def test_tinted_paper_counts_as_white():
+    grey, _, _, cands = draw_toy_linkage(4, 300, 225, false_joints=2)
+    t, d = geodesic_features(grey, cands)
+    t_tint, d_tint = geodesic_features(0.85 * grey, cands)
+    np.testing.assert_allclose(t_tint, t, atol=1e-9)
+    np.testing.assert_allclose(d_tint, d, atol=1e-9)
+    t_raw, _ = geodesic_features(0.85 * grey, cands, paper_white=False)
+    assert np.triu(t_raw, 1).max() <= 0.85 + 1e-9 < np.triu(t, 1).max() + 1e-9
