@@ -105,14 +105,13 @@ class BodyConfig:
     method: Literal["svm4", "svm2", "dg", "tg"] = "svm4"
     folds: int = 5
     svm_c: float = 1.0
-
     balanced: bool = True            # weigh true and false connections equally in the SVM loss
     dg_threshold: float = 0.95       # unsupervised |d_g| keeps pairs above this
     tg_threshold: float = 0.25       # unsupervised |t_g| keeps pairs below this
     geodesic_scale: int | None = None  # coarsest grid cell (px); None: by image size; 1: exact
+    intensity_floor: float = 0.02    # cost of black ink in the geodesic landscape
     paper_white: bool = True         # the paper's grey level (median) counts as white
 
-    intensity_floor: float = 0.02    # cost of black ink in the geodesic landscape
 
 @dataclass(frozen=True)
 class OptimizerConfig:
