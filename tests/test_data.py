@@ -88,3 +88,17 @@ def test_cached_split_regenerates_only_on_config_change(tmp_path):
     reseeded = dataclasses.replace(config, data=dataclasses.replace(config.data, seed=1))
     assert cached_split("textbook", reseeded) not in (first, moved)
     assert len(load_dataset(moved)) == 4
+
+
+@pytest.mark.parametrize("split,indices", [("textbook", range(0, 135, 13)), ("sketch", range(0, 250, 31))])
+def test_generated_mechanisms_are_drawn_on_their_labels(split, indices):
+    from test_render import assert_labels_on_ink
+
+    from linknet.data import make_sample
+
+    config = Config()
+    plan = split_plan(split, config)
+    for k in indices:
+        rendering, mech = make_sample(split, k, plan[k][1], config, seed=0)
+        assert rendering.style.family == plan[k][1]
+        assert_labels_on_ink(rendering)

@@ -54,11 +54,11 @@ def draw_axes_box(pen, linkage: Linkage, style: FigureStyle, rng, width: int, he
     for k in kx:
         x = origin[0] + k * unit
         pen.segments(np.array([[x, y1]]), np.array([[x, y1 - 5]]), ink, 1.0)
-        pen.text((x, y1 + size), f"{round(k * step, 3):g}", "sans", size * 0.85, ink)
+        pen.text((x, y1 + size), f"{round(k * step, 3) + 0.0:g}", "sans", size * 0.85, ink)
     for k in ky:
         y = origin[1] - k * unit
         pen.segments(np.array([[x0, y]]), np.array([[x0 + 5, y]]), ink, 1.0)
-        pen.text((x0 - size * 1.4, y), f"{round(k * step, 3):g}", "sans", size * 0.85, ink)
+        pen.text((x0 - size * 1.4, y), f"{round(k * step, 3) + 0.0:g}", "sans", size * 0.85, ink)
 
 
 def draw_axes_cross(pen, linkage: Linkage, style: FigureStyle, rng, width: int, height: int) -> None:

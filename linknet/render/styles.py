@@ -45,6 +45,8 @@ class FigureStyle:
     text_colour: RGB = (0, 0, 0)
     link_numbers: bool = False
     lengths_prob: float = 0.0
+    crank_disc_prob: float = 0.0   # the crank drawn as a disc with lightening holes
+    pin_arrows_prob: float = 0.0   # small rotation arrows around the pins
     dimension_prob: float = 0.0
     angle_prob: float = 0.0
     omega_prob: float = 0.0
@@ -106,6 +108,7 @@ _BASES = {
         family="capsule_classic", kind="textbook", bar="capsule", bar_width=14, line_width=1.8,
         plate="outlined", pin="ring_dot", pin_radius=5.5, ground="hatched_base", letters="O_numbers",
         face="times_italic", text_size=20, dimension_prob=0.35, angle_prob=0.4, omega_prob=0.5,
+        pin_arrows_prob=0.25,
         caption_prob=0.6, paper=(252, 251, 246), blur=0.5, noise=0.02, jpeg=85),
     "grey_bars": FigureStyle(
         family="grey_bars", kind="textbook", bar="filled", bar_width=16, line_width=1.5,
@@ -151,7 +154,8 @@ _BASES = {
         family="plot_figure", kind="render", bar="filled", bar_width=18, line_width=1.2,
         bar_fill=(205, 205, 205), plate="filled", plate_fill=(225, 225, 225), pin="ring",
         pin_radius=3.5, ground="bearing", ground_size=20, letters=None, face="sans", text_size=13,
-        axes="box", ghosts=0, legend_prob=0.3, curve_prob=0.3, curve_colour=(40, 90, 200)),
+        axes="box", ghosts=0, legend_prob=0.3, curve_prob=0.3, curve_colour=(40, 90, 200),
+        crank_disc_prob=0.3),
     "web_app": FigureStyle(
         family="web_app", kind="render", ink=(60, 60, 60), bar="filled", bar_width=15,
         line_width=1.2, bar_fill=(170, 220, 60), bar_alpha=210,

@@ -447,11 +447,48 @@ def body_points(mech: Mechanism, linkage: Linkage, extra: np.ndarray) -> list[tu
     return out
 
 
+def draw_crank_disc(pen, linkage: Linkage, crank: tuple[int, int], style: FigureStyle, rng) -> bool:
+    """The crank as a disc about its ground pivot with lightening holes (plotting tools draw
+    wheels so); the holes are pin-like circles that are not joints. False where it does not fit."""
+    g, m = crank
+    c = linkage.joints[g]
+    radius = float(np.linalg.norm(linkage.joints[m] - c)) + style.pin_radius * 2.5
+    others = [k for k in range(linkage.num_joints) if k not in (g, m)]
+    if others and np.min(np.linalg.norm(linkage.joints[others] - c, axis=1)) < radius + style.pin_radius * 2:
+        return False
+    pen.fill(rounded_outline(c[None], radius), with_alpha(style.bar_fill, style.bar_alpha))
+    pen.circle(c, radius, style.ink, style.line_width)
+    a_m = np.arctan2(*(linkage.joints[m] - c)[::-1])
+    n = int(rng.integers(3, 5))
+    hole = radius * rng.uniform(0.18, 0.24)
+    for k in range(n):
+        a = a_m + (k + 0.5) * 2 * np.pi / n
+        h = c + 0.55 * radius * np.array([np.cos(a), np.sin(a)])
+        if clear_of(linkage.joints, h, hole + style.pin_radius + 4):
+            pen.disc(h, hole, WHITE)
+            pen.circle(h, hole, style.ink, style.line_width)
+    return True
+
+
+def draw_pin_arrows(pen, linkage: Linkage, style: FigureStyle, rng) -> None:
+    """Small rotation arrows hugging some pins, as design sketches mark revolute pairs."""
+    for p in linkage.joints:
+        if rng.random() < 0.6:
+            r = style.pin_radius + rng.uniform(4, 8)
+            a0 = rng.uniform(0, 2 * np.pi)
+            arc = arc_points(p, r, a0, a0 + rng.uniform(1.0, 1.6) * np.pi, step=2.0)
+            pen.stroke(arc, style.ink, max(style.line_width * 0.8, 1.0))
+            arrowhead(pen, arc[-1], arc[-1] - arc[-2], 7, style.ink, filled=False, width=style.line_width * 0.8)
+
+
 def draw_linkage_bodies(pen, mech: Mechanism, linkage: Linkage, extra: np.ndarray, style: FigureStyle,
-                        alpha: int = 255) -> None:
+                        alpha: int = 255, skip: tuple[int, ...] = ()) -> None:
+    """Every body of ``linkage`` (with its tracer points), plates under bars; ``skip``: a body
+    (as a sorted joint tuple) drawn otherwise."""
     parts = body_points(mech, linkage, extra)
     # plates first so bars (drawn later) lie on top of them, as in printed figures
-    order = sorted(range(len(parts)), key=lambda i: -len(parts[i][1]))
+    order = sorted((i for i in range(len(parts)) if tuple(parts[i][0]) != tuple(skip)),
+                   key=lambda i: -len(parts[i][1]))
     for i in order:
         body, pts = parts[i]
         colour = body_colour(style, i)
@@ -480,7 +517,13 @@ def draw_figure(pen, mech: Mechanism, linkage: Linkage, extra: np.ndarray, style
             draw_ground(pen, mech.partial.joints[g], ground_direction(mech.partial, g), style)
         for p in mech.partial.joints:
             draw_pin(pen, p, style)
-    draw_linkage_bodies(pen, mech, linkage, extra, style)
+    skip = ()
+    crank_body = tuple(sorted(mech.crank))
+    if (rng.random() < style.crank_disc_prob and crank_body in linkage.bodies
+            and not any(set(eb) == set(crank_body) for eb in mech.extra_bodies)):
+        if draw_crank_disc(pen, linkage, mech.crank, style, rng):
+            skip = crank_body
+    draw_linkage_bodies(pen, mech, linkage, extra, style, skip=skip)
     for g in linkage.ground:
         draw_ground(pen, linkage.joints[g], ground_direction(linkage, g), style)
     for k, p in enumerate(linkage.joints):
@@ -491,6 +534,8 @@ def draw_figure(pen, mech: Mechanism, linkage: Linkage, extra: np.ndarray, style
         draw_pin(pen, p, style, colour)
     for p in extra:
         draw_pin(pen, p, style, radius=style.pin_radius * float(rng.uniform(0.7, 1.0)))
+    if rng.random() < style.pin_arrows_prob:
+        draw_pin_arrows(pen, linkage, style, rng)
     draw_letters(pen, linkage, extra, style, rng)
     if style.link_numbers:
         draw_link_numbers(pen, linkage, style, rng)
