@@ -128,8 +128,8 @@ class OptimizerConfig:
     min_joint_distance: float = 20.0
     # how the distinct solutions of the final front are ranked, and how ground pivots are
     # inferred (see linknet.optimize.ORDERING_RULES / GROUND_RULES, chosen by measured top-1)
-    ordering: str = "feasibility_then_sum"
-    ground: str = "single_clique_or_frame_body"
+    ordering: str = "feasibility_groundable_then_evidence"
+    ground: str = "mobility_search"
 
 
 @dataclass(frozen=True)

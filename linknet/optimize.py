@@ -372,8 +372,46 @@ def crowding_distance(F: np.ndarray) -> np.ndarray:
     return get_crowding_function("cd").do(np.asarray(F, np.float64), n_remove=0)
 
 
-def _sum_of(cols):
-    return lambda F: F[:, cols].sum(axis=1)
+@dataclass(frozen=True, eq=False)
+class FrontEvidence:
+    """What an ordering rule may know of S distinct solutions besides their objectives.
+
+    Shape: ``joint_used`` ``(S, N)``, ``edge_present`` ``(S, M)`` bool; ``joint_score`` ``(N,)``,
+    ``edge_score`` ``(M,)`` normalised confidences; ``groundable`` ``(S,)`` bool, see
+    :func:`groundable`.
+    """
+
+    joint_used: np.ndarray
+    edge_present: np.ndarray
+    joint_score: np.ndarray
+    edge_score: np.ndarray
+    groundable: np.ndarray
+
+
+def groundable(num_joints: int, bodies) -> bool:
+    """Whether some choice of ground pivots makes the bodies a 1-DOF mechanism by Grübler's count.
+
+    Needs an integer number g >= 2 of pivots (:func:`required_ground_pivots`) and no more joints
+    on a single body than g (each such free end must be a pivot, or it would be a pin joining
+    nothing). The GRAPH-THEORETIC constraints accept chains of any mobility; a true mechanism
+    with one edge of a ternary link missing still passes them, but not this count.
+    """
+    g = required_ground_pivots(num_joints, bodies)
+    c = np.zeros(num_joints, np.int64)
+    for body in bodies:
+        c[list(body)] += 1
+    return bool(g >= 2 and int((c == 1).sum()) <= g)
+
+
+def above_average_evidence(ev: FrontEvidence) -> np.ndarray:
+    """``(S,)``: summed normalised confidence above the image's mean, over used joints and edges.
+
+    A used candidate adds ``s - mean(s)`` of its family: a detection stronger than the average
+    one speaks for the hypothesis, a weaker one against it. It is invariant to the scale and the
+    offset of the detector's confidences.
+    """
+    js, es = ev.joint_score, ev.edge_score
+    return (ev.joint_used @ (js - js.mean())) + (ev.edge_present @ (es - es.mean()))
 
 
 def _normalised_sum(F):
@@ -382,39 +420,84 @@ def _normalised_sum(F):
     return ((F - lo) / span)[:, :4].sum(axis=1)
 
 
-# Each rule orders the distinct solutions of a final front by ascending keys (last key first
-# among equals is not used: keys are compared left to right). All but "sum_all" put the solutions
-# that satisfy the most constraints first. Keys act on the minimised objectives F (S, 5).
+# Each rule maps the minimised objectives F (S, 5) of a front's distinct solutions (and their
+# FrontEvidence) to sort keys, compared left to right, smallest first. All but "sum_all" put the
+# solutions that satisfy the most constraints first (f5 is minus the satisfied fraction). The
+# default was chosen by measured top-1 accuracy (bench/bench_optimize.py --study).
 ORDERING_RULES = {
-    "feasibility_then_sum": lambda F: [F[:, 4], F[:, :4].sum(axis=1)],
-    "feasibility_then_normalised_sum": lambda F: [F[:, 4], _normalised_sum(F)],
-    "feasibility_then_confidence": lambda F: [F[:, 4], _sum_of([0, 1])(F)],
-    "feasibility_then_residual": lambda F: [F[:, 4], _sum_of([2, 3])(F)],
-    "feasibility_then_crowding": lambda F: [F[:, 4], -crowding_distance(F)],
-    "sum_all": lambda F: [F.sum(axis=1)],
+    "feasibility_then_sum": lambda F, ev: [F[:, 4], F[:, :4].sum(axis=1)],
+    "feasibility_then_normalised_sum": lambda F, ev: [F[:, 4], _normalised_sum(F)],
+    "feasibility_then_confidence": lambda F, ev: [F[:, 4], F[:, 0] + F[:, 1]],
+    "feasibility_then_residual": lambda F, ev: [F[:, 4], F[:, 2] + F[:, 3]],
+    "feasibility_then_crowding": lambda F, ev: [F[:, 4], -crowding_distance(F)],
+    "feasibility_then_evidence": lambda F, ev: [F[:, 4], -above_average_evidence(ev)],
+    "feasibility_groundable_then_evidence": lambda F, ev: [
+        F[:, 4], ~ev.groundable, -above_average_evidence(ev)],
+    "feasibility_groundable_then_confidence": lambda F, ev: [
+        F[:, 4], ~ev.groundable, F[:, 0] + F[:, 1]],
+    "sum_all": lambda F, ev: [F.sum(axis=1)],
 }
-DEFAULT_ORDERING = "feasibility_then_sum"
+DEFAULT_ORDERING = "feasibility_groundable_then_evidence"
 
 
-def order_solutions(F: np.ndarray, rule: str = DEFAULT_ORDERING) -> np.ndarray:
+def front_evidence(problem: "StructureProblem", edge_present: np.ndarray) -> FrontEvidence:
+    """:class:`FrontEvidence` of distinct masked solutions given by their counted edges."""
+    used = (edge_present.astype(np.float32) @ problem.incidence) > 0
+    ground_ok = np.array([groundable(problem.num_joints,
+                                     clique_matrices(problem.num_joints, problem.edges[row]).cliques)
+                          for row in edge_present], bool)
+    return FrontEvidence(used, edge_present, problem.joint_score, problem.edge_score, ground_ok)
+
+
+def evidence_of(candidates: Candidates, solutions) -> FrontEvidence:
+    """:class:`FrontEvidence` of solutions of ``candidates`` (to re-order them by another rule)."""
+    index = {(int(i), int(j)): k for k, (i, j) in enumerate(candidates.edges.tolist())}
+    present = np.zeros((len(solutions), len(candidates.edges)), bool)
+    for r, s in enumerate(solutions):
+        present[r, [index[e] for e in candidate_edges(s)]] = True
+    n = candidates.num_joints
+    used = np.zeros((len(solutions), n), bool)
+    for r, s in enumerate(solutions):
+        used[r, list(s.candidate_joints)] = True
+    ground_ok = np.array([groundable(s.linkage.num_joints, s.linkage.bodies) for s in solutions], bool)
+    return FrontEvidence(used, present, normalised_confidence(candidates.joint_confidence),
+                         normalised_confidence(candidates.edge_confidence), ground_ok)
+
+
+def order_solutions(F: np.ndarray, rule: str = DEFAULT_ORDERING,
+                    evidence: FrontEvidence | None = None) -> np.ndarray:
     """Permutation putting the distinct solutions best first under ``rule``.
 
-    Ties fall back to the input order (which is deterministic: by phenotype bytes).
+    Ties fall back to the input order (which is deterministic: by phenotype bits).
     Shape: ``F`` ``(S, 5)`` minimised objectives; returns ``(S,)``.
     """
     if rule not in ORDERING_RULES:
         raise LinknetError(f"unknown ordering rule {rule!r} (one of {sorted(ORDERING_RULES)})")
     if len(F) == 0:
         return np.zeros(0, np.int64)
-    keys = ORDERING_RULES[rule](np.asarray(F, np.float64))
-    return np.lexsort([np.round(k, 12) for k in keys[::-1]])
+    keys = ORDERING_RULES[rule](np.asarray(F, np.float64), evidence)
+    keys = [np.round(np.asarray(k, np.float64), 12) for k in keys]
+    return np.lexsort(keys[::-1])  # lexsort sorts by its last key first
 
 
-GROUND_RULES = ("single_clique", "single_clique_or_frame_body")
-DEFAULT_GROUND = "single_clique_or_frame_body"
+GROUND_RULES = ("single_clique", "single_clique_or_frame_body", "mobility_search")
+DEFAULT_GROUND = "mobility_search"
 
 
-def infer_ground(joints, edges, rule: str = DEFAULT_GROUND) -> tuple[int, ...]:
+def required_ground_pivots(num_joints: int, bodies) -> int:
+    """How many ground pivots make the bodies a 1-DOF mechanism by Grübler's count.
+
+    With ``b`` moving bodies, ``c_j`` of them at joint j and ``g`` pivots on the frame,
+    ``DOF = 3 b - 2 (sum_j (c_j - 1) + g)``; solving ``DOF = 1`` for g (-1 when no integer fits).
+    """
+    c = np.zeros(num_joints, np.int64)
+    for body in bodies:
+        c[list(body)] += 1
+    twice = 3 * len(bodies) - 2 * int(np.maximum(c - 1, 0).sum()) - 1
+    return twice // 2 if twice >= 0 and twice % 2 == 0 else -1
+
+
+def infer_ground(joints, edges, rule: str = DEFAULT_GROUND, max_sets: int = 64) -> tuple[int, ...]:
     """Ground pivots of an unlabelled mechanism graph.
 
     ``single_clique``: the joints that belong to exactly one maximal clique (the free ends of the
@@ -424,10 +507,20 @@ def infer_ground(joints, edges, rule: str = DEFAULT_GROUND) -> tuple[int, ...]:
     leave the rest one degree of freedom (Grübler on bodies). Every link of a four-bar passes
     that test (kinematic inversion), so among those the lowest in the image (largest mean y)
     is taken: figures draw the frame under the mechanism.
+    ``mobility_search``: Grübler's count fixes how many pivots g a 1-DOF mechanism needs
+    (:func:`required_ground_pivots`). When the free ends number exactly g they are the pivots.
+    Otherwise the sets of g joints that contain every free end (or, with more free ends than g,
+    consist of free ends) are tried, keeping those with no body pinned at two pivots and one
+    numerical degree of freedom at the drawn pose (:func:`linknet.kinematics.kinematic_dof`),
+    the lowest in the image first; this finds pivots shared by two moving bodies (Jansen's fixed
+    pivot, a dyad hung on an existing pivot), which the single-clique rule misses. Without a
+    qualifying set it falls back to ``single_clique_or_frame_body``.
 
     Args:
         joints: ``(n, 2)`` joint positions in image pixels (y down).
         edges: the mechanism's edges ``i < j``.
+        rule: one of :data:`GROUND_RULES`.
+        max_sets: most candidate sets ``mobility_search`` tries.
     """
     if rule not in GROUND_RULES:
         raise LinknetError(f"unknown ground rule {rule!r} (one of {list(GROUND_RULES)})")
@@ -435,12 +528,44 @@ def infer_ground(joints, edges, rule: str = DEFAULT_GROUND) -> tuple[int, ...]:
     m = clique_matrices(len(joints), edges)
     counts = m.C.sum(axis=1)
     single = tuple(int(v) for v in np.flatnonzero(counts == 1))
-    if len(single) >= 2 or rule == "single_clique":
+    if rule == "single_clique":
         return single if len(single) >= 2 else ()
+    if rule == "mobility_search":
+        g = required_ground_pivots(len(joints), m.cliques)
+        if g >= 2 and g == len(single):
+            return single
+        found = _mobility_search(joints, edges, m, single, g, max_sets) if g >= 2 else None
+        if found is not None:
+            return found
+    if len(single) >= 2:
+        return single
     frames = [b for b in m.cliques if Linkage(joints, edges, b).mobility() == 1]
     if not frames:
         return single
     return tuple(max(frames, key=lambda b: (joints[list(b), 1].mean(), len(b))))
+
+
+def _mobility_search(joints, edges, m, single, g, max_sets):
+    import itertools
+
+    from linknet.kinematics import kinematic_dof
+
+    in_body = [int(v) for v in np.flatnonzero(m.C.sum(axis=1) > 0)]
+    if g > len(single):
+        rest = [v for v in in_body if v not in single]
+        sets = (tuple(sorted(single + extra)) for extra in itertools.combinations(rest, g - len(single)))
+    else:
+        sets = itertools.combinations(single, g)
+    good = []
+    for ground in itertools.islice(sets, max_sets):
+        pinned = m.C[list(ground)].sum(axis=0)
+        if np.any(pinned >= 2):
+            continue
+        if kinematic_dof(Linkage(joints, edges, ground)) == 1:
+            good.append(ground)
+    if not good:
+        return None
+    return tuple(max(good, key=lambda s: joints[list(s), 1].mean()))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -516,7 +641,7 @@ def distinct_solutions(problem: StructureProblem, X: np.ndarray, F: np.ndarray,
     # masked phenotype, where joint_on == joint_used, so equal mechanisms score equally)
     sub = Phenotype(ph.joint_used[first], ph.joint_used[first], present[first])
     Fd = problem._objectives(sub)
-    order = order_solutions(Fd, ordering)
+    order = order_solutions(Fd, ordering, front_evidence(problem, present[first]))
     out = []
     for r in order:
         out.append(_solution(problem, present[first[r]], Fd[r], ground))
@@ -528,12 +653,16 @@ def _solution(problem: StructureProblem, present: np.ndarray, f: np.ndarray, gro
     keep = np.unique(e.ravel())
     index = {int(c): k for k, c in enumerate(keep)}
     edges = [(index[int(i)], index[int(j)]) for i, j in e]
-    g = infer_ground(problem.candidates.joints[keep], edges, ground)
+    feasible = bool(-f[4] >= 1.0 - 1e-12)
+    # the kinematic search is kept for feasible mechanisms: an infeasible graph has no 1-DOF
+    # grounding to find, and the front holds hundreds of them
+    g = infer_ground(problem.candidates.joints[keep], edges,
+                     ground if feasible or ground != "mobility_search" else "single_clique_or_frame_body")
     lk = Linkage(problem.candidates.joints[keep], edges, g)
     objectives = {"joint_likelihood": -f[0], "connection_likelihood": -f[1],
                   "residual_joints": f[2], "residual_connections": f[3], "feasibility": -f[4]}
     assert tuple(objectives) == OBJECTIVE_NAMES
-    return Solution(lk, tuple(int(k) for k in keep), bool(-f[4] >= 1.0 - 1e-12),
+    return Solution(lk, tuple(int(k) for k in keep), feasible,
                     {k: float(v) for k, v in objectives.items()})
 
 
@@ -558,6 +687,12 @@ def optimize(candidates: Candidates, config: OptimizerConfig | None = None, seed
     config = config or OptimizerConfig()
     if config.engine not in ENGINES:
         raise LinknetError(f"unknown optimizer engine {config.engine!r} (expected 'fast' or 'pymoo')")
+    if config.ordering not in ORDERING_RULES:
+        raise LinknetError(f"unknown ordering rule {config.ordering!r} (one of {sorted(ORDERING_RULES)})")
+    if config.ground not in GROUND_RULES:
+        raise LinknetError(f"unknown ground rule {config.ground!r} (one of {list(GROUND_RULES)})")
+    if config.constraints not in ("graph", "naive"):
+        raise LinknetError(f"unknown constraints {config.constraints!r} (expected 'graph' or 'naive')")
     seeds = run_seeds(seed, config.runs)
     common = dict(seed=int(seed), constraints=config.constraints, engine=config.engine,
                   ordering=config.ordering)

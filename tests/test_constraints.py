@@ -93,19 +93,13 @@ def test_data_engine_mechanisms_satisfy_all_constraints():
     mech = pytest.importorskip("linknet.mechanisms")
     if not hasattr(mech, "random_mechanism"):
         pytest.skip("linknet.mechanisms has no random_mechanism yet")
-    from linknet.config import GeneratorConfig
     rng = np.random.default_rng(0)
-    for _ in range(30):
-        m = _call_random_mechanism(mech.random_mechanism, rng, GeneratorConfig())
+    families = getattr(mech, "FAMILIES", (None,))
+    for k in range(3 * len(families)):
+        m = mech.random_mechanism(rng, family=families[k % len(families)])
         lk = m.linkage
         assert graph_theoretic_constraints(lk.num_joints, lk.edges).all(), m.family
-
-
-def _call_random_mechanism(fn, rng, cfg):
-    try:
-        return fn(rng, cfg)
-    except TypeError:
-        return fn(rng)
+        assert naive_constraints(lk.joints, np.ones(lk.num_joints, bool), lk.edges, 20.0).all()
 
 
 def test_naive_constraints_each_can_fail():

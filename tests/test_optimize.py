@@ -215,3 +215,39 @@ def test_fast_run_evaluates_each_phenotype_once_per_batch():
     assert X.shape == (100, p.n_var) and F.shape == (100, 5)
     assert len(np.unique(X, axis=0)) == 100  # genotype duplicates eliminated
     assert p.evaluations == 500 and p.distinct_evaluations < p.evaluations
+
+
+def test_mobility_search_finds_a_pivot_shared_by_two_bodies():
+    # a four-bar 0-1-2-3 on pivots 0 and 3, and a dyad 1-4-3 hung on pivot 3: pivot 3 sits on
+    # two moving bodies, so only pivot 0 is the free end of a chain
+    pts = np.array([[0, 300], [40, 200], [200, 180], [240, 300], [150, 260]], float)
+    edges = [(0, 1), (1, 2), (2, 3), (1, 4), (3, 4)]
+    assert infer_ground(pts, edges, "single_clique") == ()
+    assert set(infer_ground(pts, edges, "mobility_search")) == {0, 3}
+
+
+@pytest.mark.parametrize("field,value", [("engine", "x"), ("ordering", "x"), ("ground", "x"),
+                                         ("constraints", "x")])
+def test_bad_config_is_a_user_error(field, value):
+    from linknet.errors import LinknetError
+
+    with pytest.raises(LinknetError, match=value):
+        optimize(clean_four_bar(), dataclasses.replace(SMALL, **{field: value}))
+
+
+def test_true_mechanisms_are_groundable_and_a_missing_plate_edge_is_not():
+    from linknet.optimize import groundable
+
+    for name, make in MECHANISMS.items():
+        lk = make()
+        assert groundable(lk.num_joints, lk.bodies), name
+    mech = pytest.importorskip("linknet.mechanisms")
+    if hasattr(mech, "random_mechanism"):
+        rng = np.random.default_rng(3)
+        for family in mech.FAMILIES:
+            lk = mech.random_mechanism(rng, family=family).linkage
+            assert groundable(lk.num_joints, lk.bodies), family
+    watt = MECHANISMS["watt"]()
+    broken = Linkage(watt.joints, [e for e in watt.edges if e != (1, 4)], watt.ground)
+    assert graph_theoretic_constraints(broken.num_joints, broken.edges).all()
+    assert not groundable(broken.num_joints, broken.bodies)
