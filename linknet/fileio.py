@@ -99,7 +99,12 @@ def open_image(path: str | os.PathLike) -> Image.Image:
         raise
     except UnidentifiedImageError:
         raise LinknetError("not an image file PIL can read (unknown or unsupported format)", path) from None
-    except (OSError, SyntaxError, ValueError, Image.DecompressionBombError) as e:
+    except Image.DecompressionBombError:
+        # PIL refuses at open, from the header alone, what is far above its own limit
+        raise LinknetError(f"image too large (its header claims more than "
+                           f"{2 * Image.MAX_IMAGE_PIXELS / 1e6:.0f} Mpx; at most "
+                           f"{MAX_IMAGE_PIXELS / 1e6:.0f} Mpx)", path) from None
+    except (OSError, SyntaxError, ValueError) as e:
         raise LinknetError(f"corrupt or truncated image ({e})", path) from None
     return image
 
