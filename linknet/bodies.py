@@ -106,7 +106,7 @@ class BodyDetector:
         mean, std: ``(F,)`` the feature standardisation learned on the training pairs.
         dg_threshold, tg_threshold: the fixed thresholds of the unsupervised scores.
         geodesic: keyword arguments of :func:`~linknet.geodesic.geodesic_features`
-            (``scale``, ``intensity_floor``).
+            (``scale``, ``intensity_floor``, ``paper_white``).
 
     ``training`` holds, after :func:`train_body_detector`, the statistics and out-of-fold joint
     detections of stacked training (not saved in the state).
@@ -134,8 +134,11 @@ class BodyDetector:
             return (x[:, 0] - self.dg_threshold).numpy()
         if self.method == "tg":
             return (self.tg_threshold - x[:, 0]).numpy()
+        norm = self.weight.norm()
+        if float(norm) == 0:
+            raise ValueError(f"this {self.method} body detector is untrained (zero weights)")
         z = (x - self.mean) / self.std
-        return ((z @ self.weight + self.bias) / self.weight.norm()).numpy()
+        return ((z @ self.weight + self.bias) / norm).numpy()
 
     def score_pairs(self, grey: np.ndarray, joints: np.ndarray, joint_confidence: np.ndarray,
                     features: tuple[np.ndarray, np.ndarray] | None = None

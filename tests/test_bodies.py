@@ -173,3 +173,5 @@ def test_training_needs_true_and_false_pairs():
         stacked_joint_detections(images[:1], labels[:1], lambda a, b: None, lambda a, b: None)
     samples = pair_samples(images, labels, lonely)
     assert samples.features("svm4")[0].shape == (2, 4)
+    with pytest.raises(ValueError, match="untrained"):
+        BodyDetector("svm4").confidence(np.zeros((1, 4)))
