@@ -45,16 +45,23 @@ def multiply(ink: np.ndarray, paper_layer: np.ndarray) -> np.ndarray:
 
 
 def lighting(rng: np.random.Generator, image: np.ndarray, strength: float) -> np.ndarray:
-    """Uneven light of a phone photo: a linear gradient plus a soft vignette, float image."""
+    """Uneven light of a phone photo: a linear gradient plus a soft vignette, float image.
+
+    The light field is smooth, so it is computed on a grid 8 times coarser and upsampled.
+    """
     h, w = image.shape[:2]
-    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    hs, ws = max(h // 8, 2), max(w // 8, 2)
+    yy, xx = np.mgrid[0:hs, 0:ws].astype(np.float32)
+    xx, yy = xx * (w / ws), yy * (h / hs)
     a = rng.uniform(0, 2 * np.pi)
     ramp = ((xx / w - 0.5) * np.cos(a) + (yy / h - 0.5) * np.sin(a))
     cx, cy = rng.uniform(0.3, 0.7) * w, rng.uniform(0.3, 0.7) * h
     vignette = ((xx - cx) ** 2 + (yy - cy) ** 2) / (w * w + h * h)
     gain = 1.0 - strength * (0.8 * (ramp + 0.5) * rng.uniform(0.3, 1.0) + 1.2 * vignette)
-    shade = 1.0 - 0.25 * strength * (smooth_field(rng, h, w, 3) + 1.0) / 2
-    return image * np.clip(gain * shade, 0.2, 1.0)[..., None]
+    shade = 1.0 - 0.25 * strength * (smooth_field(rng, hs, ws, 3) + 1.0) / 2
+    field = np.clip(gain * shade, 0.2, 1.0).astype(np.float32)
+    field = np.asarray(Image.fromarray(field, mode="F").resize((w, h), Image.BILINEAR))
+    return image * field[..., None]
 
 
 def add_noise(rng: np.random.Generator, image: np.ndarray, sigma: float) -> np.ndarray:

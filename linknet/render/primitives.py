@@ -39,10 +39,16 @@ FONT_FILES = {
 @lru_cache(maxsize=None)
 def font(name: str, size: int) -> ImageFont.FreeTypeFont:
     """A TrueType face of matplotlib's bundled fonts at ``size`` pixels."""
-    import matplotlib
+    return ImageFont.truetype(os.path.join(_font_dir(), FONT_FILES[name]), max(int(size), 4))
 
-    path = os.path.join(matplotlib.get_data_path(), "fonts", "ttf", FONT_FILES[name])
-    return ImageFont.truetype(path, max(int(size), 4))
+
+@lru_cache(maxsize=1)
+def _font_dir() -> str:
+    # find_spec locates matplotlib's data without importing it (the import costs ~0.4 s)
+    import importlib.util
+
+    spec = importlib.util.find_spec("matplotlib")
+    return os.path.join(os.path.dirname(spec.origin), "mpl-data", "fonts", "ttf")
 
 
 class Canvas:

@@ -179,7 +179,7 @@ def sample_style(family: str, rng: np.random.Generator) -> FigureStyle:
     s = replace(
         s,
         bar_width=_jitter(rng, s.bar_width, 0.25), line_width=_jitter(rng, s.line_width, 0.2),
-        pin_radius=_jitter(rng, s.pin_radius, 0.2), ground_size=_jitter(rng, s.ground_size, 0.2),
+        pin_radius=_jitter(rng, s.pin_radius, 0.35), ground_size=_jitter(rng, s.ground_size, 0.2),
         text_size=_jitter(rng, s.text_size, 0.15), corner_radius=_jitter(rng, s.corner_radius, 0.4),
     )
     if family == "capsule_classic":

@@ -320,16 +320,23 @@ def draw_link_lengths(pen, linkage: Linkage, style: FigureStyle, rng) -> None:
 
 
 def draw_link_numbers(pen, linkage: Linkage, style: FigureStyle, rng) -> None:
+    """Link numbers (the frame is 1), sometimes circled, sometimes as a call-out: a circled
+    label off to the side with a leader line to its link."""
+    callout = rng.random() < 0.35
     for b, body in enumerate(linkage.bodies):
         pts = linkage.joints[list(body)]
-        mid = pts.mean(axis=0)
+        anchor = mid = pts.mean(axis=0)
         if len(body) == 2:
-            d = unit(pts[1] - pts[0])
-            mid = mid + perp(d) * (style.bar_width / 2 + style.text_size * 0.8) * rng.choice([-1, 1])
+            n = perp(unit(pts[1] - pts[0])) * rng.choice([-1, 1])
+            mid = mid + n * (style.bar_width / 2 + style.text_size * (0.8 + 1.6 * callout))
         if clear_of(linkage.joints, mid, style.text_size + style.pin_radius):
             pen.text(mid, str(b + 2), style.face, style.text_size * 0.85, style.text_colour)
-            if rng.random() < 0.4:
-                pen.circle(mid, style.text_size * 0.7, style.text_colour, max(style.line_width * 0.6, 1.0))
+            if callout or rng.random() < 0.4:
+                r = style.text_size * 0.7
+                pen.circle(mid, r, style.text_colour, max(style.line_width * 0.6, 1.0))
+                if callout and len(body) == 2:
+                    pen.stroke([mid + unit(anchor - mid) * r, anchor + unit(mid - anchor) * style.bar_width],
+                               style.text_colour, max(style.line_width * 0.6, 1.0))
 
 
 def draw_dimension(pen, p, q, offset: float, text: str, style: FigureStyle) -> None:
