@@ -149,6 +149,11 @@ class EvalConfig:
 
     conditions: tuple[int, ...] = (5,)
     match_radius: float = 0.02  # fraction of the image diagonal
+    max_images: int = 0         # per test subset; 0: every image
+    # labelled frame links between ground pivots: scored as edges (SPEC), optional, or dropped
+    ground_ground_edges: Literal["keep", "optional", "drop"] = "keep"
+    ghost_joints: Literal["keep", "ignore"] = "keep"
+    tensorboard_images: int = 3  # example images (detections, top solution) in TensorBoard
 
 
 @dataclass(frozen=True)

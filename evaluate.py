@@ -1,0 +1,148 @@
+"""Evaluate linknet as in section 6 of the paper, or on any labelled dataset.
+
+    python evaluate.py --split textbook [--conditions 5|all|1,5] [--out OUT] [--logdir LOGDIR]
+    python evaluate.py --data DIR --out OUT [--checkpoint CKPT | --style textbook|sketch]
+
+``--split``: for each of the split's three test subsets, detectors are trained on the other
+subsets only, and every test image is scored for joint AP (SVM, CSVM, SVM+FG, CSVM+FG), body AP
+(SVM4, SVM2, |d_g|, |t_g| with SVM+FG and CSVM+FG joints) and, per requested condition of
+Table 5, the optimization metrics (solvable, solved, top-1/top-5, user effort ratio).
+``--data``: no training; the given (or shipped) model on every image of a SPEC dataset.
+
+Both write OUT/results.json, OUT/report.md with PNG charts, TensorBoard logs (``--logdir``,
+default OUT/tb), and cache each finished image under OUT/cache so that a killed run resumes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from linknet.errors import LinknetError
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    what = p.add_mutually_exclusive_group(required=True)
+    what.add_argument("--split", choices=["textbook", "sketch"], help="the paper's protocol on a generated split")
+    what.add_argument("--data", help="a SPEC dataset folder (images/, labels/) to evaluate a trained model on")
+    p.add_argument("--out", help="output folder (default: runs/eval-SPLIT or runs/eval-DATANAME)")
+    p.add_argument("--logdir", help="TensorBoard log folder (default: OUT/tb)")
+    p.add_argument("--config", help="YAML config (default: configs/SPLIT.yaml where it exists)")
+    p.add_argument("--conditions", help="Table 5 condition ids: 5, 1,5 or all (default: the config's evaluate.conditions)")
+    p.add_argument("--max-images", type=int, help="only the first N images of each test subset "
+                                                  "(default: the config's evaluate.max_images; 0 = all)")
+    p.add_argument("--checkpoint", help="--data: a model checkpoint (default: the shipped model of --style)")
+    p.add_argument("--style", choices=["textbook", "sketch"], default="textbook", help="--data: which shipped model")
+    p.add_argument("--ground-ground-edges", choices=["keep", "optional", "drop"],
+                   help="how labelled frame links between ground pivots are scored (default: the config's)")
+    p.add_argument("--seed", type=int, default=0, help="--data: optimizer seed")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    return p.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    import torch
+
+    from linknet.config import load_config, save_config
+    from linknet.fileio import atomic_write_json
+    from linknet.report import example_images, write_dataset_report, write_split_report, write_tensorboard
+
+    args = parse_args(argv)
+    torch.set_num_threads(1)
+    progress = not args.no_progress
+    start = time.perf_counter()
+    if args.split:
+        default = Path("configs") / f"{args.split}.yaml"
+        config = load_config(args.config or (default if default.is_file() else None))
+        config = _with_eval(config, args, split=args.split)
+        out = Path(args.out or f"runs/eval-{args.split}")
+        from linknet.evaluation import CONDITIONS, evaluate_split, parse_conditions
+
+        conditions = parse_conditions(args.conditions) if args.conditions else parse_conditions(config.evaluate.conditions)
+        print(f"evaluate: {args.split} split, conditions {', '.join(map(str, conditions))} of Table 5 "
+              f"({'; '.join(CONDITIONS[c].name for c in conditions)}), joint AP of 4 methods, body AP of 8 "
+              f"combinations, {config.optimizer.runs} NSGA-II runs per image, "
+              f"{'all' if not config.evaluate.max_images else f'the first {config.evaluate.max_images}'} "
+              f"images of each test subset -> {out}", file=sys.stderr)
+        save_config(out / "config.yaml", config)
+        results, records = evaluate_split(args.split, config, out, conditions, config.evaluate.max_images,
+                                          progress=progress, log=lambda m: print(f"evaluate: {m}", file=sys.stderr))
+        results["wall_seconds"] = time.perf_counter() - start
+        atomic_write_json(out / "results.json", results)
+        report = write_split_report(results, records, out)
+        from linknet.data import cached_split
+        from linknet.labels import load_dataset
+
+        samples = [s for s in load_dataset(cached_split(args.split, config)) if s.label.subset in results["subsets"]]
+        first = {}
+        for s in samples:
+            first.setdefault(s.label.subset, s)
+        images = example_images(list(first.values()), out / "predictions" / f"c{conditions[0]}",
+                                config.evaluate.tensorboard_images)
+        write_tensorboard(args.logdir or out / "tb", results, records, images)
+        summary = {c: results["optimization"][str(c)] for c in conditions}
+        print(f"joint mAP: " + ", ".join(f"{m} {v['map']:.3f}" for m, v in results["joint_ap"].items()
+                                          if v["map"] is not None))
+        print(f"body mAP: " + ", ".join(f"{m} {v['map']:.3f}" for m, v in results["body_ap"].items()
+                                         if v["map"] is not None))
+        for c, o in summary.items():
+            print(f"condition {c}: " + ", ".join(f"{k} {o[k]:.3f}" for k in
+                                                 ("solvable", "solved", "top1", "top5", "user_effort_ratio")
+                                                 if o.get(k) is not None))
+    else:
+        from linknet.evaluation import ModelStages, evaluate_dataset
+        from linknet.labels import load_dataset
+        from linknet.metrics import scoring_truth
+        from linknet.pipeline import load_model
+        from linknet.recognize import load_default_model
+
+        data = Path(args.data)
+        out = Path(args.out or f"runs/eval-{data.resolve().name}")
+        model = load_model(args.checkpoint) if args.checkpoint else load_default_model(args.style)
+        config = _with_eval(model.config, args)
+        samples = load_dataset(data)
+        ev = config.evaluate
+        print(f"evaluate: {len(samples)} images of {data} with {args.checkpoint or f'the shipped {args.style} model'}"
+              f", {config.optimizer.runs} NSGA-II runs each, ground-ground edges '{ev.ground_ground_edges}', "
+              f"ghost joints '{ev.ghost_joints}' -> {out}", file=sys.stderr)
+        results, records = evaluate_dataset(
+            ModelStages(model), samples, out, ev.match_radius,
+            truth_of=lambda label: scoring_truth(label, ev.ground_ground_edges, ev.ghost_joints),
+            seed=args.seed, progress=progress)
+        results["wall_seconds"] = time.perf_counter() - start
+        results["conventions"] = {"ground_ground_edges": ev.ground_ground_edges, "ghost_joints": ev.ghost_joints}
+        atomic_write_json(out / "results.json", results)
+        report = write_dataset_report(results, records, out, str(data))
+        write_tensorboard(args.logdir or out / "tb", results, records,
+                          example_images(samples, out / "predictions", ev.tensorboard_images))
+        print(", ".join(f"{k} {results[k]:.3f}" for k in
+                        ("joint_ap", "body_ap", "solvable", "solved", "top1", "top5", "user_effort_ratio")
+                        if results.get(k) is not None))
+    print(f"wrote {out / 'results.json'} and {report} in {time.perf_counter() - start:.0f} s", file=sys.stderr)
+    return 0
+
+
+def _with_eval(config, args, split: str | None = None):
+    """The config with the command line's evaluation settings applied."""
+    from dataclasses import replace
+
+    ev = config.evaluate
+    if args.max_images is not None:
+        ev = replace(ev, max_images=args.max_images)
+    if args.ground_ground_edges:
+        ev = replace(ev, ground_ground_edges=args.ground_ground_edges)
+    config = replace(config, evaluate=ev)
+    if split:
+        config = replace(config, data=replace(config.data, split=split))
+    return config
+
+
+if __name__ == "__main__":
+    try:
+        sys.exit(main())
+    except LinknetError as e:
+        print(f"evaluate: error: {e}", file=sys.stderr)
+        sys.exit(2)

@@ -1,0 +1,333 @@
+"""Reports of an evaluation: a Markdown report beside the paper's published numbers, PNG bar
+charts (Figures 17/20) and PR-curve PNGs (Figures 15/16, 18/19), and TensorBoard logs.
+
+Everything here reads the results dict of :mod:`linknet.evaluation` (and, for the PR curves,
+its per-image records); nothing is recomputed beyond pooling the records into curves.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from linknet.evaluation import BODY_METHODS, CONDITIONS, JOINT_METHODS, TOP_N, _pool
+from linknet.fileio import atomic_write_bytes
+from linknet.metrics import average_precision, pr_curve
+
+# The paper's published numbers (Eicholtz & Kara, Tables 3, 4, 6, 7; mAP rows and per subset).
+PAPER_JOINT_AP = {
+    "textbook": {"Ginsberg": (0.48, 0.79, 0.75, 0.88), "McGillKing": (0.89, 0.88, 0.96, 0.95),
+                 "MeriamKraige": (0.91, 0.91, 0.92, 0.93), "mAP": (0.76, 0.86, 0.88, 0.92)},
+    "sketch": {"user08": (0.61, 0.59, 0.81, 0.82), "user09": (0.93, 0.94, 0.97, 0.97),
+               "user10": (0.65, 0.73, 0.75, 0.83), "mAP": (0.73, 0.75, 0.84, 0.87)},
+}
+#: Columns: SVM4 (SVM+FG, CSVM+FG), SVM2 (...), |d_g| (...), |t_g| (...).
+PAPER_BODY_AP = {
+    "textbook": {"Ginsberg": (0.84, 0.78, 0.59, 0.85, 0.34, 0.49, 0.06, 0.10),
+                 "McGillKing": (0.49, 0.52, 0.32, 0.39, 0.16, 0.19, 0.06, 0.08),
+                 "MeriamKraige": (0.48, 0.53, 0.25, 0.34, 0.11, 0.18, 0.04, 0.06),
+                 "mAP": (0.60, 0.61, 0.38, 0.53, 0.20, 0.29, 0.05, 0.08)},
+    "sketch": {"user08": (0.47, 0.46, 0.26, 0.28, 0.15, 0.17, 0.26, 0.27),
+               "user09": (0.41, 0.47, 0.26, 0.32, 0.16, 0.23, 0.30, 0.41),
+               "user10": (0.65, 0.66, 0.15, 0.23, 0.07, 0.15, 0.11, 0.15),
+               "mAP": (0.51, 0.53, 0.22, 0.28, 0.13, 0.18, 0.22, 0.28)},
+}
+BODY_COLUMNS = tuple(f"{jm} {bm}" for bm in BODY_METHODS for jm in ("SVM+FG", "CSVM+FG"))
+#: Figures 17 and 20 are bar charts; the paper's text states these of their values.
+PAPER_OPTIMIZATION = {
+    "textbook": {
+        "all": {"solvable": "> 0.90"},
+        1: {"top1_solved": "0.993"},
+        5: {"top1": "0.702", "user_effort_ratio": "0.097", "solved": "highest"},
+        "note": "every condition reduces user effort by at least 75 % (ratio < 0.25)",
+    },
+    "sketch": {
+        "all": {"solvable": "0.967"},
+        5: {"solved": "0.40", "top5_solved": "1.00", "user_effort_ratio": "0.27-0.28"},
+        6: {"top5_solved": "1.00", "user_effort_ratio": "0.27-0.28"},
+        1: {"user_effort_ratio": "0.27-0.28"}, 2: {"user_effort_ratio": "0.27-0.28"},
+    },
+}
+OPT_COLUMNS = ("solvable", "solved") + tuple(f"top{n}" for n in TOP_N) + tuple(
+    f"top{n}_solved" for n in TOP_N) + ("user_effort_ratio",)
+
+
+def _fmt(x) -> str:
+    return "-" if x is None else f"{x:.2f}"
+
+
+def _table(header: list[str], rows: list[list[str]]) -> list[str]:
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(r) + " |" for r in rows]
+    return out
+
+
+def _radius_line(results: dict) -> str:
+    r = results["match_radius"]
+    return (f"Matching radius: {r['fraction_of_diagonal'] * 100:g} % of the image diagonal "
+            f"({r['pixels_at_800x600']:g} px at 800 x 600).")
+
+
+def split_markdown(results: dict) -> str:
+    """The Markdown report of :func:`linknet.evaluation.evaluate_split` results."""
+    split = results["split"]
+    subsets = results["subsets"]
+    table_j, table_b = ("3", "4") if split == "textbook" else ("6", "7")
+    figure = "17" if split == "textbook" else "20"
+    lines = [f"# linknet evaluation: {split} split", "",
+             f"{results['images']} test images in subsets {', '.join(subsets)}; conditions "
+             f"{', '.join(map(str, results['conditions']))} of Table 5. " + _radius_line(results), "",
+             "Each test subset is held out: its detectors are trained on every other subset only "
+             "(section 6.2). The paper's subsets are other images (private datasets), so only "
+             "the mAP rows and the trends are comparable.", ""]
+    ja = results["joint_ap"]
+    lines += [f"## Joint detection AP (Table {table_j})", ""]
+    rows = [[s] + [_fmt(ja[m]["per_subset"].get(s)) for m in JOINT_METHODS] for s in subsets]
+    rows.append(["**mAP**"] + [f"**{_fmt(ja[m]['map'])}**" for m in JOINT_METHODS])
+    rows.append(["paper mAP"] + [f"{v:.2f}" for v in PAPER_JOINT_AP[split]["mAP"]])
+    lines += _table(["subset"] + list(JOINT_METHODS), rows) + [""]
+    lines += ["Paper, per subset:", ""]
+    lines += _table(["subset"] + list(JOINT_METHODS),
+                    [[s] + [f"{v:.2f}" for v in vals] for s, vals in PAPER_JOINT_AP[split].items()]) + [""]
+    ba = results["body_ap"]
+    cols = [c for c in BODY_COLUMNS if c in ba]
+    lines += [f"## Body detection AP (Table {table_b})", ""]
+    rows = [[s] + [_fmt(ba[c]["per_subset"].get(s)) for c in cols] for s in subsets]
+    rows.append(["**mAP**"] + [f"**{_fmt(ba[c]['map'])}**" for c in cols])
+    paper = dict(zip(BODY_COLUMNS, PAPER_BODY_AP[split]["mAP"]))
+    rows.append(["paper mAP"] + [f"{paper[c]:.2f}" for c in cols])
+    lines += _table(["subset"] + cols, rows) + [""]
+    lines += ["Paper, per subset:", ""]
+    lines += _table(["subset"] + list(BODY_COLUMNS),
+                    [[s] + [f"{v:.2f}" for v in vals] for s, vals in PAPER_BODY_AP[split].items()]) + [""]
+    lines += [f"## Optimization (Figure {figure})", "",
+              "Fractions pooled over the test images (top-N over the optimization runs; "
+              "`_solved`: over the runs of solved images); the user effort ratio is the mean "
+              "over images (+- one standard deviation) of the top solution's correction steps "
+              "over the truth's joints plus edges. Paper values in brackets where its text "
+              "states them (the figure itself is a bar chart).", ""]
+    paper_opt = PAPER_OPTIMIZATION[split]
+    rows = []
+    for cid in results["conditions"]:
+        o = results["optimization"][str(cid)]
+        cells = [str(cid), CONDITIONS[cid].name]
+        for k in OPT_COLUMNS:
+            v = _fmt(o.get(k))
+            if k == "user_effort_ratio" and o.get(k) is not None:
+                v += f" +- {o['user_effort_ratio_std']:.2f}"
+            p = paper_opt.get(cid, {}).get(k) or paper_opt.get("all", {}).get(k)
+            cells.append(f"{v} ({p})" if p else v)
+        rows.append(cells)
+    lines += _table(["ID", "condition"] + list(OPT_COLUMNS), rows) + [""]
+    if "note" in paper_opt:
+        lines += [f"Paper: {paper_opt['note']}.", ""]
+    lines += ["Per subset:", ""]
+    rows = []
+    for cid in results["conditions"]:
+        for s, o in results["optimization"][str(cid)]["per_subset"].items():
+            rows.append([str(cid), s, str(o["images"])] + [_fmt(o.get(k)) for k in OPT_COLUMNS])
+    lines += _table(["ID", "subset", "images"] + list(OPT_COLUMNS), rows) + [""]
+    lines += _charts_block(results)
+    return "\n".join(lines) + "\n"
+
+
+def dataset_markdown(results: dict, title: str) -> str:
+    """The Markdown report of :func:`linknet.evaluation.evaluate_dataset` results."""
+    lines = [f"# linknet evaluation: {title}", "", f"{results['images']} images. " + _radius_line(results), "",
+             "No training: the given model recognizes every image. Fractions pooled over the images.", ""]
+    rows = [[k, _fmt(results.get(k))] for k in ("joint_ap", "body_ap", "solvable", "solved", "top1", "top5",
+                                                 "top1_solved", "top5_solved", "user_effort_ratio")]
+    lines += _table(["metric", "value"], rows) + [""]
+    lines += ["Per image:", ""]
+    rows = []
+    for name, r in results["per_image"].items():
+        rows.append([name, _fmt(r["joint_ap"]), "yes" if r["solvable"] else "no", "yes" if r["solved"] else "no",
+                     str(r["merged_rank"] or "-"), str(r["steps"]), _fmt(r["user_effort_ratio"])])
+    lines += _table(["image", "joint AP", "solvable", "solved", "rank", "steps", "effort"], rows) + [""]
+    lines += ["![PR curves](pr_curves.png)", ""]
+    return "\n".join(lines) + "\n"
+
+
+def _charts_block(results: dict) -> list[str]:
+    return ["## Charts", "", "![optimization](optimization.png)", "",
+            "![joint PR curves](pr_joints.png)", "", "![body PR curves](pr_bodies.png)", ""]
+
+
+# --------------------------------------------------------------------------- PNG charts
+
+
+def _save_figure(fig, path: Path) -> Path:
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    import matplotlib.pyplot as plt
+    plt.close(fig)
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+def optimization_chart(results: dict, path: Path) -> Path:
+    """Bar chart of Figure 17/20: each metric per condition, error bars on the effort ratio."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    conds = results["conditions"]
+    fig, ax = plt.subplots(figsize=(11, 4))
+    width = 0.8 / max(len(conds), 1)
+    x = np.arange(len(OPT_COLUMNS))
+    for k, cid in enumerate(conds):
+        o = results["optimization"][str(cid)]
+        values = [o.get(m) if o.get(m) is not None else 0.0 for m in OPT_COLUMNS]
+        err = [0.0] * (len(OPT_COLUMNS) - 1) + [o.get("user_effort_ratio_std", 0.0)]
+        ax.bar(x + k * width, values, width, yerr=err, capsize=2, label=f"{cid}: {CONDITIONS[cid].name}")
+    ax.set_xticks(x + width * (len(conds) - 1) / 2, OPT_COLUMNS, rotation=20)
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("fraction")
+    ax.set_title(f"Optimization results ({results.get('split', '')})")
+    ax.legend(fontsize=7, ncol=2)
+    return _save_figure(fig, path)
+
+
+def pr_chart(curves: dict[str, tuple[np.ndarray, np.ndarray, float | None]], title: str, path: Path) -> Path:
+    """PR curves ``{name: (precision, recall, ap)}`` in one PNG."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 4.5))
+    for name, (p, r, ap) in curves.items():
+        style = "--" if name.startswith("CSVM") and " " in name else "-"
+        ax.plot(r, p, style, label=f"{name} (AP {_fmt(ap)})")
+    ax.set_xlim(0, 1.0)
+    ax.set_ylim(0, 1.05)
+    ax.set_xlabel("recall")
+    ax.set_ylabel("precision")
+    ax.set_title(title)
+    ax.legend(fontsize=7)
+    return _save_figure(fig, path)
+
+
+def split_curves(records: list[dict], kind: str) -> dict[str, tuple]:
+    """Pooled PR curves of every method in split records (``kind``: "joints" or "bodies")."""
+    names = JOINT_METHODS if kind == "joints" else [c for c in BODY_COLUMNS if records and c in records[0][kind]]
+    out = {}
+    for name in names:
+        conf, tp, n = _pool([r[kind][name] for r in records])
+        p, rc, _ = pr_curve(conf, tp, n)
+        out[name] = (p, rc, average_precision(conf, tp, n) if n else None)
+    return out
+
+
+def write_split_report(results: dict, records: list[dict], out: str | Path) -> Path:
+    """report.md, optimization.png, pr_joints.png, pr_bodies.png under ``out``."""
+    out = Path(out)
+    optimization_chart(results, out / "optimization.png")
+    pr_chart(split_curves(records, "joints"), f"Joint detection ({results['split']})", out / "pr_joints.png")
+    pr_chart(split_curves(records, "bodies"), f"Body detection ({results['split']})", out / "pr_bodies.png")
+    return atomic_write_bytes(out / "report.md", split_markdown(results).encode())
+
+
+def write_dataset_report(results: dict, records: list[dict], out: str | Path, title: str) -> Path:
+    """report.md and pr_curves.png under ``out`` for a dataset evaluation."""
+    out = Path(out)
+    curves = {}
+    for kind in ("joints", "bodies"):
+        conf, tp, n = _pool([r[kind] for r in records])
+        p, rc, _ = pr_curve(conf, tp, n)
+        curves[kind] = (p, rc, average_precision(conf, tp, n) if n else None)
+    pr_chart(curves, title, out / "pr_curves.png")
+    return atomic_write_bytes(out / "report.md", dataset_markdown(results, title).encode())
+
+
+# --------------------------------------------------------------------------- TensorBoard
+
+
+def add_pr_curve(writer, tag: str, record_list: list[dict], step: int = 0) -> None:
+    """Exact PR curve of pooled records via ``add_pr_curve_raw`` (false negatives included).
+
+    ``add_pr_curve`` would only see the detections, so its recall would ignore the true objects
+    that were never detected; the raw form takes our counts at every distinct threshold.
+    """
+    conf, tp, n = _pool(record_list)
+    if n == 0 or len(conf) == 0:
+        return
+    p, r, _ = pr_curve(conf, tp, n)
+    ctp = np.round(r * n).astype(np.int64)
+    positives = np.arange(1, len(conf) + 1)
+    order = np.sort(-conf)
+    # number of detections at or above each distinct threshold
+    last = np.r_[order[1:] != order[:-1], True]
+    counted = positives[last]
+    cfp = counted - ctp
+    fn = n - ctp
+    tn = np.zeros_like(ctp)
+    # TensorBoard expects thresholds increasing: reverse (least confident first).
+    writer.add_pr_curve_raw(tag, ctp[::-1], cfp[::-1], tn, fn[::-1], p[::-1], r[::-1], step,
+                            num_thresholds=len(ctp))
+
+
+def write_tensorboard(logdir: str | Path, results: dict, records: list[dict], images: list | None = None,
+                      step: int = 0) -> None:
+    """PR curves per method and subset, AP and optimization scalars, and example images.
+
+    Args:
+        logdir: TensorBoard log folder.
+        results: evaluation results (split or dataset).
+        records: the per-image records they came from.
+        images: optional ``(tag, HWC uint8 array)`` pairs (detections and top solutions).
+    """
+    from torch.utils.tensorboard import SummaryWriter
+
+    writer = SummaryWriter(str(logdir))
+    try:
+        split = "joint_ap" in results and isinstance(results["joint_ap"], dict)
+        if split:
+            for kind, names in (("joints", JOINT_METHODS), ("bodies", list(results["body_ap"]))):
+                for name in names:
+                    add_pr_curve(writer, f"pr_{kind}/{name}/all", [r[kind][name] for r in records], step)
+                    for s in results["subsets"]:
+                        add_pr_curve(writer, f"pr_{kind}/{name}/{s}",
+                                     [r[kind][name] for r in records if r["subset"] == s], step)
+            for name, v in results["joint_ap"].items():
+                if v["map"] is not None:
+                    writer.add_scalar(f"joint_map/{name}", v["map"], step)
+            for name, v in results["body_ap"].items():
+                if v["map"] is not None:
+                    writer.add_scalar(f"body_map/{name}", v["map"], step)
+            for cid, o in results["optimization"].items():
+                for k in OPT_COLUMNS:
+                    if o.get(k) is not None:
+                        writer.add_scalar(f"optimization/{k}/condition_{cid}", o[k], step)
+        else:
+            for kind in ("joints", "bodies"):
+                add_pr_curve(writer, f"pr_{kind}/all", [r[kind] for r in records], step)
+            for k in ("joint_ap", "body_ap", "solvable", "solved", "top1", "top5", "user_effort_ratio"):
+                if results.get(k) is not None:
+                    writer.add_scalar(f"metrics/{k}", results[k], step)
+        for tag, picture in images or []:
+            writer.add_image(tag, np.asarray(picture), step, dataformats="HWC")
+    finally:
+        writer.close()
+
+
+def example_images(samples: list, predictions_dir: str | Path, count: int = 3) -> list[tuple[str, np.ndarray]]:
+    """Detections and the top solution of the first ``count`` samples (as Figure 14)."""
+    from linknet.candidates import read_recognition
+    from linknet.fileio import load_rgb
+    from linknet.viz import draw_candidates, draw_linkage, side_by_side
+
+    out = []
+    for s in samples[:count]:
+        path = Path(predictions_dir) / f"{s.name}.json"
+        if not path.is_file():
+            continue
+        _, cands, sols = read_recognition(path)
+        rgb = load_rgb(s.image_path)
+        panels = [rgb, draw_candidates(rgb, cands)]
+        if sols:
+            panels.append(draw_linkage(rgb, sols[0].linkage))
+        out.append((f"examples/{s.name}", side_by_side(*panels)))
+    return out
+

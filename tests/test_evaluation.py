@@ -1,0 +1,246 @@
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from linknet.candidates import Candidates, Solution
+from linknet.errors import LinknetError
+from linknet.evaluation import (
+    CONDITIONS, RESULT_KEYS, evaluate_dataset, evaluate_image, optimization_summary, parse_conditions,
+    split_results,
+)
+from linknet.fileio import save_image
+from linknet.labels import Label, Sample, load_dataset, write_label
+from linknet.linkage import Linkage
+from linknet.metrics import scoring_truth
+from linknet.report import add_pr_curve, write_dataset_report, write_split_report, write_tensorboard
+
+FOURBAR = Linkage([[100, 400], [150, 200], [400, 180], [450, 400]], [(0, 1), (1, 2), (2, 3)], [0, 3])
+
+
+@dataclass
+class _Run:
+    solutions: tuple
+
+
+@dataclass
+class _Result:
+    solutions: tuple
+    runs: tuple
+
+
+class FakeStages:
+    """Detections from the label: every true joint (jittered) plus one false joint; pairs score
+    high on true edges; the optimizer's run 0 puts the truth second, the others never find it.
+    ``fail_after`` raises on that many-th image (a simulated kill)."""
+
+    def __init__(self, labels: list[Label], fail_after: int | None = None, missing_joint: set = frozenset()):
+        self.labels = labels
+        self.calls = 0
+        self.fail_after = fail_after
+        self.missing_joint = missing_joint
+
+    def detect(self, grey):
+        if self.fail_after is not None and self.calls >= self.fail_after:
+            raise KeyboardInterrupt("killed")
+        self.calls += 1
+        k = int(grey[0, 0])
+        label = self.labels[k]
+        rng = np.random.default_rng(k)
+        xy = label.joints + rng.uniform(-3, 3, label.joints.shape)
+        conf = np.linspace(2.0, 1.0, len(xy))
+        if k in self.missing_joint:
+            xy, conf = xy[1:], conf[1:]
+        xy = np.vstack([xy, [[700, 50]]])
+        conf = np.r_[conf, 1.5]
+        self.current = k
+        return xy, conf
+
+    def score_pairs(self, grey, xy, conf):
+        n = len(xy)
+        pairs = np.array([(i, j) for i in range(n) for j in range(i + 1, n)])
+        label = self.labels[int(grey[0, 0])]
+        offset = 1 if int(grey[0, 0]) in self.missing_joint else 0
+        true = {(i - offset, j - offset) for i, j in label.edges}
+        pconf = np.array([1.0 if (i, j) in true else -1.0 for i, j in pairs])
+        pconf[-1] = 0.5  # one false positive connection (touching the false joint)
+        return pairs, pconf
+
+    def optimize(self, candidates: Candidates, seed: int):
+        wrong = Solution(Linkage(candidates.joints[:2], [(0, 1)]))
+        # the false joint comes last; without it (and its connection) the candidates are the truth
+        keep = candidates.subset(np.arange(candidates.num_joints - 1))
+        true = Solution(Linkage(keep.joints, [tuple(e) for e in keep.edges]))
+        runs = (_Run((wrong, true)),) + tuple(_Run((wrong,)) for _ in range(4))
+        return _Result((wrong, true), runs)
+
+
+def _dataset(tmp_path: Path, count: int = 4) -> tuple[list[Sample], list[Label]]:
+    root = tmp_path / "data"
+    labels = []
+    for k in range(count):
+        lk = FOURBAR.transformed(np.array([[1, 0, 10 * k], [0, 1, 0]], float))
+        label = Label(f"images/im{k}.png", 800, 600, lk, subset="a" if k % 2 == 0 else "b",
+                      extra_points=np.array([[300.0, 500.0]]))
+        save_image(root / "images" / f"im{k}.png", np.full((8, 8), 255, np.uint8))
+        write_label(root / "labels" / f"im{k}.json", label)
+        labels.append(label)
+    return load_dataset(root), labels
+
+
+def _load(path):
+    k = int(Path(path).stem[2:])
+    return np.full((4, 4), float(k), np.float32), 1.0
+
+
+def test_parse_conditions():
+    assert parse_conditions("5") == (5,)
+    assert parse_conditions("1, 5") == (1, 5)
+    assert parse_conditions("all") == tuple(range(1, 9))
+    assert CONDITIONS[5].name == "SVM+FG / SVM4 / GRAPH-THEORETIC"
+    for bad in ("9", "x", ""):
+        with pytest.raises(LinknetError):
+            parse_conditions(bad)
+
+
+def test_evaluate_image_known_answers(tmp_path):
+    samples, labels = _dataset(tmp_path, 1)
+    stages = FakeStages(labels)
+    truth = scoring_truth(labels[0])
+    record, prediction = evaluate_image(stages, _load("im0")[0], 1.0, labels[0], truth, 20.0, seed=0)
+    j = record["joints"]
+    assert j["num_true"] == 4 and sum(j["tp"]) == 4 and len(j["tp"]) == 5  # one false joint
+    b = record["bodies"]
+    assert b["num_true"] == 3 and sum(b["tp"]) == 3
+    o = record["optimization"]
+    assert o["solvable"] and o["solved"]
+    assert o["run_ranks"] == [2, None, None, None, None]
+    # the top solution (a single edge between joints 0 and 1) needs 2 joints + 2 edges added
+    assert o["steps"] == 4 and o["user_effort_ratio"] == pytest.approx(4 / 7)
+    assert prediction["solutions"][0]["rank"] == 1 and len(prediction["runs"]) == 5
+    # the false joint keeps its 0.5 connection, so h2 keeps it
+    assert len(prediction["candidates"]["joints"]) == 5 and len(prediction["candidates"]["edges"]) == 4
+
+
+def test_evaluate_dataset_results_keys_ranges_and_predictions(tmp_path):
+    samples, labels = _dataset(tmp_path)
+    out = tmp_path / "out"
+    results, records = evaluate_dataset(FakeStages(labels, missing_joint={3}), samples, out, load=_load)
+    for key in RESULT_KEYS:
+        assert 0.0 <= results[key] <= 1.0, key
+    assert results["images"] == 4 and len(records) == 4
+    assert results["solvable"] == pytest.approx(0.75)   # image 3 lost a true joint
+    assert results["solved"] == pytest.approx(0.75)
+    assert results["top1"] == 0.0 and results["top5"] == pytest.approx(3 / 20)
+    assert results["top5_solved"] == pytest.approx(0.2)
+    assert results["match_radius"]["pixels_at_800x600"] == pytest.approx(20.0)
+    assert set(results["joints"]["per_subset"]) == {"a", "b"}
+    for s in samples:
+        pred = json.loads((out / "predictions" / f"{s.name}.json").read_text())
+        assert {"image", "width", "height", "candidates", "solutions"} <= set(pred)
+        assert (out / "cache" / f"{s.name}.json").is_file()
+
+
+def test_evaluate_dataset_resumes_after_kill(tmp_path):
+    samples, labels = _dataset(tmp_path)
+    out = tmp_path / "out"
+    with pytest.raises(KeyboardInterrupt):
+        evaluate_dataset(FakeStages(labels, fail_after=2), samples, out, load=_load)
+    assert len(list((out / "cache").glob("*.json"))) == 2
+    stages = FakeStages(labels)
+    results, _ = evaluate_dataset(stages, samples, out, load=_load)
+    assert stages.calls == 2          # only the two unfinished images were recomputed
+    fresh, _ = evaluate_dataset(FakeStages(labels), samples, tmp_path / "fresh", load=_load)
+    assert json.dumps({k: results[k] for k in RESULT_KEYS}) == json.dumps({k: fresh[k] for k in RESULT_KEYS})
+    # a cache file whose prediction is missing is recomputed (the pair is written prediction first)
+    (out / "predictions" / "im0.json").unlink()
+    stages = FakeStages(labels)
+    evaluate_dataset(stages, samples, out, load=_load)
+    assert stages.calls == 1
+    # a truncated cache file (not JSON) is recomputed, not an error
+    (out / "cache" / "im1.json").write_text("{")
+    stages = FakeStages(labels)
+    evaluate_dataset(stages, samples, out, load=_load)
+    assert stages.calls == 1
+
+
+def test_extra_points_are_ignored(tmp_path):
+    samples, labels = _dataset(tmp_path, 1)
+
+    class OnExtra(FakeStages):
+        def detect(self, grey):
+            xy, conf = super().detect(grey)
+            return np.vstack([xy, [[302, 498]]]), np.r_[conf, 5.0]
+
+    record, _ = evaluate_image(OnExtra(labels), _load("im0")[0], 1.0, labels[0], scoring_truth(labels[0]), 20.0, 0)
+    assert len(record["joints"]["tp"]) == 5  # the detection on the extra point is not scored
+
+
+def test_optimization_summary_per_subset_and_solved_only():
+    recs = [("a", {"solvable": True, "solved": True, "run_ranks": [1, 3, None, None, None], "steps": 0,
+                   "user_effort_ratio": 0.0}),
+            ("b", {"solvable": False, "solved": False, "run_ranks": [None] * 5, "steps": 7,
+                   "user_effort_ratio": 1.0})]
+    s = optimization_summary(recs)
+    assert s["solvable"] == 0.5 and s["solved"] == 0.5
+    assert s["top1"] == pytest.approx(1 / 10) and s["top5"] == pytest.approx(2 / 10)
+    assert s["top1_solved"] == pytest.approx(1 / 5) and s["top5_solved"] == pytest.approx(2 / 5)
+    assert s["user_effort_ratio"] == 0.5 and s["user_effort_ratio_std"] == 0.5
+    assert s["per_subset"]["a"]["top5"] == pytest.approx(0.4)
+    assert s["per_subset"]["b"]["top1_solved"] is None
+    assert s["subset_mean"]["solvable"] == 0.5
+
+
+def _split_records(tmp_path):
+    samples, labels = _dataset(tmp_path)
+    stages = FakeStages(labels)
+    records = []
+    for k, label in enumerate(labels):
+        truth = scoring_truth(label)
+        rec, _ = evaluate_image(stages, _load(f"im{k}")[0], 1.0, label, truth, 20.0, 0)
+        records.append({"name": f"im{k}", "subset": label.subset, "radius": 20.0,
+                        "joints": {m: rec["joints"] for m in ("SVM", "CSVM", "SVM+FG", "CSVM+FG")},
+                        "bodies": {f"{jm} {bm}": rec["bodies"] for bm in ("SVM4", "SVM2", "|d_g|", "|t_g|")
+                                   for jm in ("SVM+FG", "CSVM+FG")},
+                        "conditions": {"5": rec, "7": rec}})
+    return records
+
+
+def test_split_report_and_tensorboard(tmp_path):
+    records = _split_records(tmp_path)
+    results = split_results("textbook", records, (5, 7), 0.02)
+    # ranked TP, TP, FP (the false joint, 1.5), TP, TP: precision envelope 1, 1, 0.8, 0.8
+    assert results["joint_ap"]["SVM+FG"]["map"] == pytest.approx(0.9)
+    assert len(results["body_ap"]) == 8
+    out = tmp_path / "report"
+    md = write_split_report(results, records, out).read_text()
+    assert "Table 3" in md and "Table 4" in md and "Figure 17" in md
+    assert "0.92" in md and "(0.097)" in md     # the paper's CSVM+FG mAP and condition 5 effort
+    assert "20 px at 800 x 600" in md
+    for png in ("optimization.png", "pr_joints.png", "pr_bodies.png"):
+        assert (out / png).read_bytes()[:4] == b"\x89PNG"
+    write_tensorboard(tmp_path / "tb", results, records, [("examples/x", np.zeros((8, 8, 3), np.uint8))])
+    assert list((tmp_path / "tb").glob("events.out.tfevents.*"))
+
+
+def test_dataset_report(tmp_path):
+    samples, labels = _dataset(tmp_path)
+    results, records = evaluate_dataset(FakeStages(labels), samples, tmp_path / "out", load=_load)
+    md = write_dataset_report(results, records, tmp_path / "out", "fake").read_text()
+    assert "user_effort_ratio" in md and "im3" in md
+    assert (tmp_path / "out" / "pr_curves.png").is_file()
+
+
+def test_add_pr_curve_raw_counts():
+    calls = {}
+
+    class Writer:
+        def add_pr_curve_raw(self, tag, tp, fp, tn, fn, precision, recall, step, num_thresholds):
+            calls.update(tp=list(tp), fp=list(fp), fn=list(fn), p=list(precision), r=list(recall), n=num_thresholds)
+
+    add_pr_curve(Writer(), "x", [{"conf": [3.0, 2.0, 1.0], "tp": [True, False, True], "num_true": 4}])
+    # least confident threshold first: all three in (2 TP, 1 FP), then top two, then the top one
+    assert calls["tp"] == [2, 1, 1] and calls["fp"] == [1, 1, 0] and calls["fn"] == [2, 3, 3]
+    assert calls["r"] == [0.5, 0.25, 0.25] and calls["n"] == 3
