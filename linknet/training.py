@@ -75,6 +75,17 @@ def validation_curves(model, samples, writer, step: int = 0) -> dict:
     return out
 
 
+def _scalar_series(prefix: str, stats: dict):
+    """``(tag, [floats])`` of every numeric series in a (nested) training-stats dict."""
+    for key, values in stats.items():
+        if isinstance(values, dict):
+            yield from _scalar_series(f"{prefix}/{key}", values)
+            continue
+        a = np.atleast_1d(np.asarray(values, dtype=object)).ravel()
+        if all(isinstance(v, (int, float, np.number)) and not isinstance(v, bool) for v in a):
+            yield f"{prefix}/{key}", [float(v) for v in a]
+
+
 def run_training(config: Config, progress: bool = False) -> dict:
     from torch.utils.tensorboard import SummaryWriter
 
@@ -93,9 +104,9 @@ def run_training(config: Config, progress: bool = False) -> dict:
     seconds = time.time() - t0
     writer = SummaryWriter(log_dir=str(out))
     for name, det in (("joints", model.joints), ("bodies", model.bodies)):
-        for key, values in (getattr(det, "training_stats", None) or {}).items():
-            for step, v in enumerate(np.atleast_1d(values)):
-                writer.add_scalar(f"train/{name}/{key}", float(v), step)
+        for tag, values in _scalar_series(f"train/{name}", getattr(det, "training_stats", None) or {}):
+            for step, v in enumerate(values):
+                writer.add_scalar(tag, v, step)
     summary = {"train_images": len(train_samples), "train_seconds": round(seconds, 1)}
     if config.train.validate and val_samples:
         summary.update({f"val_{k}": round(v, 4) for k, v in validation_curves(model, val_samples, writer).items()})
