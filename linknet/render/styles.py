@@ -244,7 +244,7 @@ def sketcher(name: str) -> tuple[SketchHand, FigureStyle]:
         (int(rng.integers(60, 110)),) * 3)
     tint = (255, 255, 255) if not photo else tuple(int(v) for v in rng.integers(225, 250, 3))
     style = FigureStyle(
-        family=name, kind="sketch", ink=ink, line_width=float(rng.uniform(1.4, 3.2)),
+        family=name, kind="sketch", ink=ink, line_width=float(rng.uniform(1.4, 4.5)),
         bar=str(rng.choice(["line", "line", "line", "capsule"])), bar_width=float(rng.uniform(10, 16)),
         palette=((200, 40, 40), (30, 110, 200), (40, 150, 60), ink) if (medium == "tablet" and rng.random() < 0.4) else (),
         plate=str(rng.choice(["sticks", "outlined", "hatched"])),
