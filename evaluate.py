@@ -34,6 +34,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--conditions", help="Table 5 condition ids: 5, 1,5 or all (default: the config's evaluate.conditions)")
     p.add_argument("--max-images", type=int, help="only the first N images of each test subset "
                                                   "(default: the config's evaluate.max_images; 0 = all)")
+    p.add_argument("--train-images", type=int, help="training images per held-out subset, drawn from "
+                                                    "the other subsets (default: the config's "
+                                                    "evaluate.train_images; 0 = all, the paper's protocol)")
     p.add_argument("--checkpoint", help="--data: a model checkpoint (default: the shipped model of --style)")
     p.add_argument("--style", choices=["textbook", "sketch"], default="textbook", help="--data: which shipped model")
     p.add_argument("--ground-ground-edges", choices=["keep", "optional", "drop"],
@@ -66,7 +69,9 @@ def main(argv=None) -> int:
               f"({'; '.join(CONDITIONS[c].name for c in conditions)}), joint AP of 4 methods, body AP of 8 "
               f"combinations, {config.optimizer.runs} NSGA-II runs per image, "
               f"{'all' if not config.evaluate.max_images else f'the first {config.evaluate.max_images}'} "
-              f"images of each test subset -> {out}", file=sys.stderr)
+              f"images of each test subset, detectors trained on "
+              f"{config.evaluate.train_images or 'all'} images of the other subsets "
+              f"({config.bodies.folds}-fold stacking) -> {out}", file=sys.stderr)
         save_config(out / "config.yaml", config)
         results, records = evaluate_split(args.split, config, out, conditions, config.evaluate.max_images,
                                           progress=progress, log=lambda m: print(f"evaluate: {m}", file=sys.stderr))
@@ -132,6 +137,8 @@ def _with_eval(config, args, split: str | None = None):
     ev = config.evaluate
     if args.max_images is not None:
         ev = replace(ev, max_images=args.max_images)
+    if args.train_images is not None:
+        ev = replace(ev, train_images=args.train_images)
     if args.ground_ground_edges:
         ev = replace(ev, ground_ground_edges=args.ground_ground_edges)
     config = replace(config, evaluate=ev)

@@ -147,9 +147,12 @@ class TrainConfig:
 class EvalConfig:
     """Evaluation protocol (section 6): conditions of Table 5, matching radius."""
 
-    conditions: tuple[int, ...] = (5,)
+    conditions: tuple[int, ...] = (1, 5)  # NAIVE vs GRAPH-THEORETIC at SVM+FG / SVM4
     match_radius: float = 0.02  # fraction of the image diagonal
     max_images: int = 0         # per test subset; 0: every image
+    # training images per held-out subset (drawn at random from the other subsets); 0: all.
+    # The default keeps `python evaluate.py --split S` within 30 minutes on 2 cores.
+    train_images: int = 30
     # labelled frame links between ground pivots: scored as edges (SPEC), optional, or dropped
     ground_ground_edges: Literal["keep", "optional", "drop"] = "keep"
     ghost_joints: Literal["keep", "ignore"] = "keep"

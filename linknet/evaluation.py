@@ -501,7 +501,7 @@ def train_subset_detectors(images: list[np.ndarray], labels: list, config: Confi
         for bm in BODY_METHODS:
             options = body_training_options(replace(config.bodies, method=BODY_CODES[bm]))
             bodies[(jm, bm)] = train_body_detector(images, labels, detections=detections, seed=seed,
-                                                   cache=features, progress=progress, **options)
+                                                   cache=features, **options)
     return SubsetDetectors(joints, bodies)
 
 
@@ -522,7 +522,8 @@ def evaluate_split(split: str, config: Config, out: str | Path, conditions: Iter
     then per test image: joint AP records of SVM, CSVM, SVM+FG, CSVM+FG; body AP records of the
     eight (joint, body) combinations; and per requested condition the optimization record
     (``optimizer.runs`` NSGA-II runs). ``max_images`` > 0 evaluates only the first that many
-    images of each test subset.
+    images of each test subset; ``config.evaluate.train_images`` > 0 trains each subset's
+    detectors on that many images drawn at random (seeded) from the other subsets.
 
     Returns:
         ``(results, records)``: :func:`split_results` and the per-image records it pooled.
@@ -544,13 +545,16 @@ def evaluate_split(split: str, config: Config, out: str | Path, conditions: Iter
     for subset in test_subsets:
         test = [s for s in samples if s.label.subset == subset]
         train = [s for s in samples if s.label.subset != subset]
+        if 0 < config.evaluate.train_images < len(train):
+            pick = np.random.default_rng(config.train.seed).choice(len(train), config.evaluate.train_images, replace=False)
+            train = [train[i] for i in sorted(pick)]
         if max_images > 0:
             test = test[:max_images]
         if not test:
             raise LinknetError(f"test subset {subset!r} has no images", split)
         t0 = time.perf_counter()
         detectors = _cached_detectors(out / "cache" / subset / "detectors.pt", train, config, progress, log, subset)
-        timings[subset] = {"training": time.perf_counter() - t0}
+        timings[subset] = {"training": time.perf_counter() - t0, "train_images": len(train), "test_images": len(test)}
         model = Model(config, detectors.joints, None)
         t0 = time.perf_counter()
         items = list(enumerate(test))
