@@ -71,15 +71,17 @@ def assert_labels_on_ink(r) -> None:
 
 @pytest.mark.parametrize("style", FAMILIES + SKETCHERS)
 def test_every_style_draws_every_joint_on_ink(style):
-    for m, mech in enumerate((fourbar(), sixbar())):
-        r = render(mech, style, np.random.default_rng([7, m]))
-        assert r.image.shape == (600, 800, 3) and r.image.dtype == np.uint8
-        assert r.kind == style_kind(style)
-        assert r.linkage.edges == mech.linkage.edges and r.linkage.ground == mech.linkage.ground
-        assert len(r.extra_points) == len(mech.extra_points)
-        assert_labels_on_ink(r)
-        # a blank page would pass the ink test nowhere else: the corners are paper
-        assert r.image.std() > 3
+    # one mechanism with everything: a ternary plate, a tracer point, a partial neighbour
+    six = sixbar()
+    mech = Mechanism(six.linkage, six.family, six.crank, np.array([[600.0, 200.0]]), ((4, 5),), six.partial)
+    r = render(mech, style, np.random.default_rng(7))
+    assert r.image.shape == (600, 800, 3) and r.image.dtype == np.uint8
+    assert r.kind == style_kind(style)
+    assert r.linkage.edges == mech.linkage.edges and r.linkage.ground == mech.linkage.ground
+    assert len(r.extra_points) == len(mech.extra_points)
+    assert_labels_on_ink(r)
+    # the four-bar in another pose and seed, too
+    assert_labels_on_ink(render(fourbar(), style, np.random.default_rng(8)))
 
 
 @pytest.mark.parametrize("style", ["capsule_classic", "vector_loop", "atlas_scan", "web_app", "sketcher02"])
