@@ -1,4 +1,5 @@
 import json
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -219,6 +220,10 @@ def test_split_report_and_tensorboard(tmp_path):
     assert "Table 3" in md and "Table 4" in md and "Figure 17" in md
     assert "0.92" in md and "(0.097)" in md     # the paper's CSVM+FG mAP and condition 5 effort
     assert "20 px at 800 x 600" in md
+    assert "SVM+FG \\|d_g\\|" in md      # pipes inside cells are escaped
+    body = md.split("## Body detection")[1].split("Paper, per subset")[0]
+    rows = [line for line in body.splitlines() if line.startswith("|")]
+    assert len({len(re.findall(r"(?<!\\)\|", line)) for line in rows}) == 1 and len(rows) == 6
     for png in ("optimization.png", "pr_joints.png", "pr_bodies.png"):
         assert (out / png).read_bytes()[:4] == b"\x89PNG"
     write_tensorboard(tmp_path / "tb", results, records, [("examples/x", np.zeros((8, 8, 3), np.uint8))])
