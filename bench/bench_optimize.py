@@ -5,6 +5,8 @@
 stock pymoo NSGA2 with the same operators and objectives. Both are timed in one child process
 with every BLAS/OpenMP pool at one thread and the process pinned to one core, because the target
 is "on one core" and numpy's OpenBLAS otherwise spreads these small products over busy cores.
+Seconds are the child's CPU time (``time.process_time``), which on one thread is its time on one
+core and, unlike wall time, does not grow when other jobs share the machine.
 
 ``python bench/bench_optimize.py --study`` measures, on noisy candidates made from labelled random
 mechanisms (``linknet.optimize.noisy_candidates``), the solved / top-1 / top-5 rates of both
@@ -114,13 +116,13 @@ def _time_child(repeats: int) -> dict:
     fast = []
     for r in range(repeats):
         problem = StructureProblem(cands)
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         run_fast_nsga2(problem, params, seed=r)
-        fast.append(time.perf_counter() - t0)
+        fast.append(time.process_time() - t0)
     problem = StructureProblem(cands)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     run_pymoo_nsga2(problem, params, seed=0)
-    ref = time.perf_counter() - t0
+    ref = time.process_time() - t0
     return {"seconds": float(np.median(fast)), "reference_seconds": ref,
             "n_candidates": int(cands.num_joints), "n_candidate_edges": int(len(cands.edges)),
             "population": params.population, "generations": params.generations,

@@ -22,7 +22,9 @@ The stages, in the paper's order:
    phenotypes evaluated once) and ``pymoo`` (stock ``pymoo.algorithms.moo.nsga2.NSGA2`` with the
    same operators and objectives, the reference).
 5. Output: the distinct phenotypes (after masking) of the final first front, best first by the
-   ordering rule :data:`DEFAULT_ORDERING`, each a :class:`~linknet.candidates.Solution` with bodies
+   ordering rule :data:`DEFAULT_ORDERING` (the paper states none; the rules of
+   :data:`ORDERING_RULES` were compared by measured top-1 accuracy on candidates made from labels,
+   see bench/bench_optimize.py), each a :class:`~linknet.candidates.Solution` with bodies
    (maximal cliques) and inferred ground pivots (:func:`infer_ground`).
 
 Confidence normalisation. Detector confidences are SVM distances on any scale. Each family is
@@ -414,6 +416,19 @@ def above_average_evidence(ev: FrontEvidence) -> np.ndarray:
     return (ev.joint_used @ (js - js.mean())) + (ev.edge_present @ (es - es.mean()))
 
 
+def hypothesis_log_likelihood(ev: FrontEvidence, clip: float = 0.02) -> np.ndarray:
+    """``(S,)``: log-likelihood of each hypothesis when every candidate is an independent
+    Bernoulli event with probability its normalised confidence (clipped to [clip, 1 - clip]):
+    ``sum_used log s + sum_unused log(1 - s)`` over joints and edges.
+
+    Up to a constant this is ``sum_used log(s / (1 - s))``: a used candidate helps when its
+    confidence is above half the image's strongest detection.
+    """
+    js = np.clip(ev.joint_score, clip, 1 - clip)
+    es = np.clip(ev.edge_score, clip, 1 - clip)
+    return (ev.joint_used @ np.log(js / (1 - js))) + (ev.edge_present @ np.log(es / (1 - es)))
+
+
 def _normalised_sum(F):
     lo, hi = F.min(axis=0), F.max(axis=0)
     span = np.where(hi > lo, hi - lo, 1.0)
@@ -433,11 +448,14 @@ ORDERING_RULES = {
     "feasibility_then_evidence": lambda F, ev: [F[:, 4], -above_average_evidence(ev)],
     "feasibility_groundable_then_evidence": lambda F, ev: [
         F[:, 4], ~ev.groundable, -above_average_evidence(ev)],
+    "feasibility_then_likelihood": lambda F, ev: [F[:, 4], -hypothesis_log_likelihood(ev)],
+    "feasibility_groundable_then_likelihood": lambda F, ev: [
+        F[:, 4], ~ev.groundable, -hypothesis_log_likelihood(ev)],
     "feasibility_groundable_then_confidence": lambda F, ev: [
         F[:, 4], ~ev.groundable, F[:, 0] + F[:, 1]],
     "sum_all": lambda F, ev: [F.sum(axis=1)],
 }
-DEFAULT_ORDERING = "feasibility_groundable_then_evidence"
+DEFAULT_ORDERING = "feasibility_groundable_then_likelihood"
 
 
 def front_evidence(problem: "StructureProblem", edge_present: np.ndarray) -> FrontEvidence:

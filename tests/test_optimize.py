@@ -251,3 +251,27 @@ def test_true_mechanisms_are_groundable_and_a_missing_plate_edge_is_not():
     broken = Linkage(watt.joints, [e for e in watt.edges if e != (1, 4)], watt.ground)
     assert graph_theoretic_constraints(broken.num_joints, broken.edges).all()
     assert not groundable(broken.num_joints, broken.bodies)
+
+
+def test_evidence_scores_and_their_reconstruction():
+    from linknet.optimize import (above_average_evidence, evidence_of, front_evidence,
+                                  hypothesis_log_likelihood)
+
+    c = clean_four_bar()
+    res = optimize(c, SMALL, seed=1)
+    p = StructureProblem(c)
+    sols = res.runs[0].solutions
+    ev = evidence_of(c, sols)
+    again = front_evidence(p, ev.edge_present)
+    assert np.array_equal(ev.joint_used, again.joint_used)
+    assert np.array_equal(ev.groundable, again.groundable)
+    js, es = p.joint_score, p.edge_score
+    r = 0
+    used, present = ev.joint_used[r], ev.edge_present[r]
+    want = (js[used] - js.mean()).sum() + (es[present] - es.mean()).sum()
+    assert above_average_evidence(ev)[r] == pytest.approx(want)
+    cj, ce = np.clip(js, 0.02, 0.98), np.clip(es, 0.02, 0.98)
+    ll = (np.log(cj[used]).sum() + np.log(1 - cj[~used]).sum()
+          + np.log(ce[present]).sum() + np.log(1 - ce[~present]).sum())
+    const = np.log(1 - cj).sum() + np.log(1 - ce).sum()
+    assert hypothesis_log_likelihood(ev)[r] == pytest.approx(ll - const)
