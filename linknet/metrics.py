@@ -508,8 +508,13 @@ def correction_steps(pred: Linkage, truth: Truth | Linkage, radius: float, ignor
         for s in range(t):
             if inc_t[s]:
                 constraint([(yi(e, f), 1.0) for f in inc_t[s]] + [(xi(i, s), -1.0), (xi(k, s), -1.0)], 0.0)
-        constraint([(xi(i, s), 1.0) for s in range(t)] + [(xi(k, s), 1.0) for s in range(t)]
-                   + [(yi(e, f), -1.0) for f in range(nf)] + [(nx_ + ny + e, -1.0)], 1.0)
+        # A kept edge (both ends assigned) maps onto a true edge or is removed: per true joint s
+        # that one end takes, the edge must map onto a true edge at s. (Summed over s this is
+        # w_e >= a_i + a_k - 1 - sum_f y_ef; per s it is tighter in the LP relaxation.)
+        for a_, b_ in ((i, k), (k, i)):
+            for s in range(t):
+                constraint([(xi(a_, s), 1.0)] + [(xi(b_, u), 1.0) for u in range(t) if u != s]
+                           + [(yi(e, f), -1.0) for f in inc_t[s]] + [(nx_ + ny + e, -1.0)], 1.0)
     for f, (s, u) in enumerate(te):
         # True edge f can only be the image of pred edges at i if i goes to one of its ends.
         for i in range(n):
