@@ -1,9 +1,12 @@
 """Make a recognized mechanism move: an animated GIF over the image and a CSV of joint paths.
 
-The top solution's bodies and ground pivots, with a driving crank (chosen automatically, or given
-as ``G,M``), are moved by :func:`linknet.kinematics.simulate`. A crank that turns fully loops; a
-rocker swings between its dead points and back. Mechanisms with DOF 0 or 2, or that are locked in
-the drawn pose, are reported as such and not animated.
+Where it sits: after recognition (issue 6, "make it move"), behind ``linknet animate`` and
+``linknet recognize --animate``. A solution's bodies and ground pivots, with a driving crank
+(chosen automatically, or given as ``G,M``), are moved by :func:`linknet.kinematics.simulate`:
+loop closure solved from pose to pose on the drawing's assembly branch, so mechanisms that do not
+decompose into dyads move too. A crank that turns fully loops; a rocker swings between its dead
+points and back. Mechanisms with DOF 0 or 2, or locked in the drawn pose, are reported as such
+(a :class:`~linknet.errors.LinknetError` naming the fault) and not animated.
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ from __future__ import annotations
 import csv
 import io
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +31,7 @@ PATH_COLOUR = (0, 90, 255)
 
 
 def parse_crank(text: str | None, path=None) -> tuple[int, int] | None:
+    """``"G,M"`` (ground pivot, moving joint of the driving link) as a pair, or None."""
     if text is None:
         return None
     try:
@@ -36,10 +41,45 @@ def parse_crank(text: str | None, path=None) -> tuple[int, int] | None:
     return g, m
 
 
+def check_crank(linkage: Linkage, crank: tuple[int, int] | None, source=None) -> tuple[int, int] | None:
+    """Raise a one-line error unless ``crank`` is a link from a ground pivot of ``linkage``."""
+    if crank is None:
+        return None
+    g, m = crank
+    n = linkage.num_joints
+    if not (0 <= g < n and 0 <= m < n):
+        raise LinknetError(f"crank ({g}, {m}) names a joint that is not one of the solution's {n} "
+                           "joints", source)
+    if g not in linkage.ground and m in linkage.ground:
+        g, m = m, g
+    if g not in linkage.ground or m in linkage.ground or (min(g, m), max(g, m)) not in linkage.edges:
+        raise LinknetError(f"crank ({g}, {m}) is not a link from a ground pivot to a moving joint "
+                           f"(ground pivots: {list(linkage.ground)})", source)
+    return g, m
+
+
+def describe_motion(motion: Motion) -> str:
+    """One line on how the mechanism moves: the crank, its range, dead points, branch changes."""
+    if not motion.moving:
+        return motion.message
+    g, m = motion.crank
+    if motion.full_rotation:
+        text = f"crank {g}-{m} turns fully ({len(motion.angles)} poses)"
+        if not motion.closed:
+            text += "; after one turn it is not back in the drawn pose (it changes assembly branch)"
+        return text
+    lo, hi = np.degrees(motion.range)
+    dead = ", ".join(f"{np.degrees(a):.1f}" for a in motion.dead_points)
+    return (f"crank {g}-{m} rocks over {hi - lo:.1f} degrees ({lo:.1f} to {hi:.1f}); "
+            f"dead points at {dead} degrees ({len(motion.angles)} poses)")
+
+
 def motion_frames(motion: Motion, max_frames: int = 72) -> np.ndarray:
-    """Pose indices of an animation: a loop for a full turn, there and back for a rocker."""
+    """Pose indices of an animation, at most ``max_frames``: a loop for a full turn, there and
+    back for a rocker (from one dead point to the other and back)."""
     t = len(motion.angles)
-    idx = np.unique(np.linspace(0, t - 1, min(t, max_frames)).round().astype(int))
+    per_sweep = max_frames if motion.full_rotation else max_frames // 2 + 1
+    idx = np.unique(np.linspace(0, t - 1, max(2, min(t, per_sweep))).round().astype(int))
     if motion.full_rotation:
         return idx
     return np.concatenate([idx, idx[::-1][1:-1]])
@@ -47,62 +87,127 @@ def motion_frames(motion: Motion, max_frames: int = 72) -> np.ndarray:
 
 def render_frames(background: np.ndarray, linkage: Linkage, motion: Motion, max_side: int = 640,
                   max_frames: int = 72) -> list[Image.Image]:
-    """Frames of the mechanism moving over ``background``, with every moving joint's path traced."""
+    """Frames of the mechanism moving over ``background``, with every moving joint's path traced.
+
+    Args:
+        background: ``(H, W, 3)`` uint8, the image the linkage's coordinates refer to.
+        linkage: the solution (edges and ground; its joints are the drawn pose).
+        motion: its simulated motion (positions in the background's pixels).
+        max_side: longer side of the GIF (larger backgrounds are scaled down).
+        max_frames: poses shown per sweep.
+    """
     h, w = background.shape[:2]
     s = min(1.0, max_side / max(h, w))
     size = (max(1, round(w * s)), max(1, round(h * s)))
-    bg = np.asarray(Image.fromarray(background).resize(size, Image.Resampling.LANCZOS))
-    moving = [j for j in range(linkage.num_joints) if j not in set(linkage.ground)]
-    frames = []
+    bg = np.asarray(Image.fromarray(background).resize(size, Image.Resampling.LANCZOS)) if s < 1 else background
+    ground = set(linkage.ground)
+    # the traced paths (coupler curves) are the same on every frame: draw them once
+    paths = Image.new("RGBA", size, (0, 0, 0, 0))
+    draw = ImageDraw.Draw(paths)
+    for j in (j for j in range(linkage.num_joints) if j not in ground):
+        pts = [tuple(p) for p in motion.positions[:, j] * s]
+        draw.line(pts + (pts[:1] if motion.full_rotation else []), fill=PATH_COLOUR + (255,), width=1)
+    frames, palette = [], None
     for k in motion_frames(motion, max_frames):
         pose = Linkage(motion.positions[k] * s, linkage.edges, linkage.ground)
-        frame = Image.fromarray(draw_linkage(bg, pose, label_joints=False))
-        draw = ImageDraw.Draw(frame)
-        for j in moving:
-            path = motion.positions[:, j] * s
-            draw.line([tuple(p) for p in path] + ([tuple(path[0])] if motion.full_rotation else []),
-                      fill=PATH_COLOUR, width=1)
-        frames.append(frame.convert("P", palette=Image.Palette.ADAPTIVE, colors=128))
+        frame = Image.fromarray(draw_linkage(bg, pose, label_joints=False)).convert("RGBA")
+        frame = Image.alpha_composite(frame, paths).convert("RGB")
+        # every frame shows the same colours: one adaptive palette (slow to find) serves them all
+        palette = palette or frame.quantize(colors=128)
+        frames.append(frame.quantize(palette=palette, dither=Image.Dither.NONE))
     return frames
 
 
 def write_paths_csv(path: str | os.PathLike, motion: Motion) -> Path:
-    """One row per pose: crank angle (degrees), then x and y of every joint."""
+    """One row per pose, in crank-angle order: the angle (degrees), then x and y of every joint."""
     buf = io.StringIO()
-    out = csv.writer(buf)
+    out = csv.writer(buf, lineterminator="\n")
     n = motion.positions.shape[1]
     out.writerow(["crank_angle_deg"] + [f"{a}{j}" for j in range(n) for a in ("x", "y")])
     for angle, pose in zip(motion.angles, motion.positions):
-        out.writerow([f"{np.degrees(angle):.4f}"] + [f"{v:.4f}" for v in pose.reshape(-1)])
+        out.writerow([f"{np.degrees(angle):.6f}"] + [f"{v:.6f}" for v in pose.reshape(-1)])
     return atomic_write_bytes(path, buf.getvalue().encode())
 
 
+@dataclass(frozen=True, eq=False)
+class Animation:
+    """What :func:`animate_linkage` wrote, and the motion it drew."""
+
+    gif_path: Path
+    csv_path: Path
+    motion: Motion
+
+    @property
+    def summary(self) -> str:
+        return describe_motion(self.motion)
+
+
 def animate_linkage(linkage: Linkage, background: np.ndarray, gif_path: str | os.PathLike,
-                    crank: tuple[int, int] | None = None, steps: int = 180, source=None,
-                    duration_ms: int = 60) -> tuple[Path, Path, Motion]:
-    """Simulate ``linkage`` and write ``gif_path`` and the CSV beside it."""
+                    crank: tuple[int, int] | None = None, steps: int = 360, source=None,
+                    duration_ms: int = 50, max_frames: int = 72) -> Animation:
+    """Simulate ``linkage`` and write ``gif_path`` and the CSV of joint paths beside it.
+
+    Args:
+        linkage: joints in ``background`` pixels, edges, ground pivots.
+        background: ``(H, W, 3)`` uint8 image drawn under the mechanism.
+        gif_path: the GIF; the CSV is the same path with suffix ``.csv``.
+        crank: ``(g, m)`` driving link, or None to choose one (a full turn preferred).
+        steps: poses per full crank turn in the CSV.
+        source: the file named in errors.
+        duration_ms: time each GIF frame is shown.
+        max_frames: GIF frames per sweep (a rocker's GIF goes there and back).
+
+    Raises:
+        LinknetError: the mechanism does not move (DOF 0 or 2+, no crank, locked), or ``crank``
+            is not a link on a ground pivot. Nothing is written then.
+    """
+    crank = check_crank(linkage, crank, source)
     motion = simulate(linkage, crank=crank, steps=steps)
     motion.require_moving(source)
-    frames = render_frames(background, linkage, motion)
+    frames = render_frames(background, linkage, motion, max_frames=max_frames)
     gif_path = Path(gif_path)
+    csv_path = write_paths_csv(gif_path.with_suffix(".csv"), motion)
     atomic_write(gif_path, lambda f: frames[0].save(f, format="GIF", save_all=True, append_images=frames[1:],
                                                     duration=duration_ms, loop=0, disposal=2))
-    csv_path = write_paths_csv(gif_path.with_suffix(".csv"), motion)
-    return gif_path, csv_path, motion
+    return Animation(gif_path, csv_path, motion)
+
+
+def _background(data: dict, json_path: Path, image: str | os.PathLike | None) -> np.ndarray:
+    """The image a recognition file refers to (as given, or beside the JSON), or white paper."""
+    if image is not None:
+        return load_rgb(image)
+    named = Path(str(data.get("image", "")))
+    for candidate in (named, json_path.parent / named, json_path.parent / named.name):
+        if str(named) and candidate.is_file():
+            background = load_rgb(candidate)
+            if background.shape[:2] == (int(data["height"]), int(data["width"])):
+                return background
+    return np.full((int(data["height"]), int(data["width"]), 3), 255, np.uint8)
 
 
 def animate_file(json_path: str | os.PathLike, gif_path: str | os.PathLike, crank=None,
-                 rank: int = 1, image: str | os.PathLike | None = None) -> Path:
-    """Animate solution ``rank`` of a recognizer output file (SPEC section 2)."""
+                 rank: int = 1, image: str | os.PathLike | None = None, steps: int = 360) -> Animation:
+    """Animate solution ``rank`` of a recognizer output file (SPEC section 2).
+
+    Args:
+        json_path: ``NAME.json`` written by ``linknet recognize``.
+        gif_path: the GIF to write (the CSV goes beside it).
+        crank: ``"G,M"`` or ``(g, m)`` in the solution's joint indices, or None.
+        rank: which solution (1 = top).
+        image: draw over this image instead of the one the file names (found as given or beside
+            the JSON; white paper where neither exists).
+    """
+    json_path = Path(json_path)
     data, _, solutions = read_recognition(json_path)
     if not 1 <= rank <= len(solutions):
         raise LinknetError(f"has {len(solutions)} solutions, no rank {rank}", json_path)
     linkage = solutions[rank - 1].linkage
     crank = parse_crank(crank, json_path) if isinstance(crank, str) or crank is None else tuple(crank)
-    source = Path(image) if image else Path(data.get("image", ""))
-    if source.is_file():
-        background = load_rgb(source)
-    else:
-        background = np.full((int(data["height"]), int(data["width"]), 3), 255, np.uint8)
-    gif, _, _ = animate_linkage(linkage, background, gif_path, crank=crank, source=json_path)
-    return gif
+    try:
+        width, height = int(data["width"]), int(data["height"])
+    except (KeyError, TypeError, ValueError):
+        raise LinknetError("malformed recognition file (needs integer 'width' and 'height')", json_path) from None
+    if width < 1 or height < 1:
+        raise LinknetError(f"malformed recognition file (size {width} x {height})", json_path)
+    return animate_linkage(linkage, _background(data, json_path, image), gif_path, crank=crank,
+                           steps=steps, source=json_path)

@@ -52,36 +52,60 @@ def _cmd_import_labelme(args) -> int:
     return 0
 
 
+def _recognize_settings(items: list[str]) -> dict:
+    """``--set optimizer.KEY=VALUE`` items as ``{KEY: value}`` (values parsed as YAML)."""
+    import yaml
+
+    out = {}
+    for item in items:
+        key, eq, value = item.partition("=")
+        section, dot, name = key.strip().rpartition(".")
+        if not eq or not name or (dot and section != "optimizer"):
+            raise LinknetError(f"--set takes optimizer.KEY=VALUE (only the optimizer's settings can "
+                               f"change after training), got {item!r}")
+        out[name] = yaml.safe_load(value)
+    return out
+
+
 def _cmd_recognize(args) -> int:
     from tqdm import tqdm
 
+    from linknet.animate import animate_linkage, parse_crank
     from linknet.pipeline import load_model
-    from linknet.recognize import recognize_file, shipped_checkpoint
+    from linknet.recognize import load_default_model, recognize_file, with_optimizer
 
-    ckpt = Path(args.checkpoint) if args.checkpoint else shipped_checkpoint(args.style)
-    model = load_model(ckpt)
+    crank = parse_crank(args.crank, "--crank")
+    settings = _recognize_settings(args.set)
+    model = load_model(args.checkpoint) if args.checkpoint else load_default_model(args.style)
+    model = with_optimizer(model, settings)
+    out = Path(args.out)
     failed = 0
-    for path in tqdm(args.images, desc="recognize", unit="image", disable=len(args.images) < 2):
+    taken: dict[str, str] = {}
+    # a bar only for several images on a terminal (tqdm's disable=None)
+    for path in tqdm(args.images, desc="recognize", unit="image", disable=None if len(args.images) > 1 else True):
+        name = Path(path).stem
         try:
-            data = recognize_file(model, path, args.out, seed=args.seed)
+            if name in taken:
+                raise LinknetError(f"its output name {name!r} is taken by {taken[name]} in this call "
+                                   "(rename one of them)", path)
+            taken[name] = path
+            result = recognize_file(model, path, out, seed=args.seed)
         except LinknetError as e:
             failed += 1
             tqdm.write(f"linknet: error: {e}", file=sys.stderr)
             continue
-        top = data["solutions"][0]
-        name = Path(path).stem
-        tqdm.write(f"{path}: {len(top['joints'])} joints, {len(top['bodies'])} bodies, "
-                   f"ground {top['ground']} -> {Path(args.out) / (name + '.json')}")
+        top = result.top.linkage
+        tqdm.write(f"{path}: {top.num_joints} joints, {len(top.bodies)} bodies, ground {list(top.ground)}, "
+                   f"{len(result.solutions)} solutions in {result.seconds:.1f} s -> {result.json_path}, "
+                   f"{result.png_path}")
         if args.animate:
-            from linknet.animate import animate_file
-
             try:
-                gif = animate_file(Path(args.out) / f"{name}.json", Path(args.out) / f"{name}.gif",
-                                   crank=args.crank)
-                tqdm.write(f"{path}: animation -> {gif}")
+                anim = animate_linkage(top, result.prepared.rgb, out / f"{name}.gif", crank=crank, source=path)
             except LinknetError as e:
                 failed += 1
-                tqdm.write(f"linknet: error: {e}", file=sys.stderr)
+                tqdm.write(f"linknet: error: {e} (not animated)", file=sys.stderr)
+                continue
+            tqdm.write(f"{path}: {anim.summary} -> {anim.gif_path}, {anim.csv_path}")
     return 1 if failed else 0
 
 
@@ -92,12 +116,12 @@ def _cmd_animate(args) -> int:
     for path in args.files:
         out = Path(args.out) if args.out and len(args.files) == 1 else Path(path).with_suffix(".gif")
         try:
-            gif = animate_file(path, out, crank=args.crank, rank=args.rank, image=args.image)
+            anim = animate_file(path, out, crank=args.crank, rank=args.rank, image=args.image)
         except LinknetError as e:
             failed += 1
             print(f"linknet: error: {e}", file=sys.stderr)
             continue
-        print(f"{path}: animation -> {gif}, joint paths -> {gif.with_suffix('.csv')}")
+        print(f"{path}: {anim.summary} -> {anim.gif_path}, joint paths -> {anim.csv_path}")
     return 1 if failed else 0
 
 
@@ -152,6 +176,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--animate", action="store_true", help="also write NAME.gif and NAME.csv of the motion")
     r.add_argument("--crank", default=None, help="driving crank as 'G,M' (ground pivot, moving joint)")
+    r.add_argument("--set", action="append", default=[], metavar="optimizer.KEY=VALUE",
+                   help="change an optimizer setting, e.g. --set optimizer.runs=1 (faster, less thorough)")
     r.set_defaults(func=_cmd_recognize)
 
     a = sub.add_parser("animate", help="animated GIF (and CSV of joint paths) of a recognized mechanism")

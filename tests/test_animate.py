@@ -27,9 +27,10 @@ def _write_recognition(tmp_path, linkage, name="m"):
 
 
 def test_animation_gif_and_csv(tmp_path):
-    gif = animate_file(_write_recognition(tmp_path, CRANK_ROCKER), tmp_path / "m.gif")
-    im = Image.open(gif)
-    assert im.n_frames > 10
+    anim = animate_file(_write_recognition(tmp_path, CRANK_ROCKER), tmp_path / "m.gif")
+    im = Image.open(anim.gif_path)
+    assert im.n_frames > 10 and im.size == (640, 480)
+    assert anim.csv_path == tmp_path / "m.csv" and "turns fully" in anim.summary
     rows = (tmp_path / "m.csv").read_text().splitlines()
     assert rows[0].startswith("crank_angle_deg,x0,y0")
     path = np.array([[float(v) for v in r.split(",")] for r in rows[1:]])
@@ -37,7 +38,7 @@ def test_animation_gif_and_csv(tmp_path):
     pos = path[:, 1:].reshape(len(path), -1, 2)
     for i, j in CRANK_ROCKER.edges:
         lengths = np.linalg.norm(pos[:, i] - pos[:, j], axis=1)
-        assert np.ptp(lengths) < 1e-2  # CSV is rounded to 1e-4 px
+        assert np.ptp(lengths) < 1e-4  # CSV is rounded to 1e-6 px
 
 
 def test_structure_is_reported_not_animated(tmp_path):
@@ -79,3 +80,67 @@ def test_dyad_order_and_non_dyadic():
     assert crank == (0, 1) and steps == [(2, 3, 1)] or steps[0][0] == 2
     crank, steps = dyad_order(WATT_LIKE)
     assert len(steps) == WATT_LIKE.num_joints - 4
+
+
+def test_two_degrees_of_freedom_is_reported_not_animated(tmp_path):
+    five_bar = Linkage([[200, 400], [230, 320], [400, 250], [560, 320], [600, 400]],
+                       [(0, 1), (1, 2), (2, 3), (3, 4)], [0, 4])
+    with pytest.raises(LinknetError, match="2 degrees of freedom"):
+        animate_file(_write_recognition(tmp_path, five_bar), tmp_path / "f.gif")
+    assert not (tmp_path / "f.gif").exists() and not (tmp_path / "f.csv").exists()
+
+
+def test_bad_crank_is_named(tmp_path):
+    rec = _write_recognition(tmp_path, CRANK_ROCKER)
+    with pytest.raises(LinknetError, match="m.json: crank \\(1, 2\\) is not a link from a ground pivot"):
+        animate_file(rec, tmp_path / "m.gif", crank="1,2")
+    with pytest.raises(LinknetError, match="not one of the solution's 4 joints"):
+        animate_file(rec, tmp_path / "m.gif", crank="0,9")
+    with pytest.raises(LinknetError, match="--crank takes 'G,M'"):
+        animate_file(rec, tmp_path / "m.gif", crank="0-1")
+    # the crank may be given either way round
+    anim = animate_file(rec, tmp_path / "m.gif", crank="1,0")
+    assert anim.motion.crank == (0, 1)
+
+
+def test_rocker_reports_its_dead_points(tmp_path):
+    double_rocker = Linkage([[200, 400], [150, 250], [450, 200], [600, 400]], [(0, 1), (1, 2), (2, 3)], [0, 3])
+    anim = animate_file(_write_recognition(tmp_path, double_rocker), tmp_path / "r.gif")
+    assert "rocks over" in anim.summary and "dead points at" in anim.summary
+    angles = np.loadtxt(anim.csv_path, delimiter=",", skiprows=1)[:, 0]
+    lo, hi = np.degrees(anim.motion.range)
+    assert np.isclose(angles.min(), lo, atol=1e-4) and np.isclose(angles.max(), hi, atol=1e-4)
+
+
+def test_background_found_beside_the_json(tmp_path, monkeypatch):
+    rec = _write_recognition(tmp_path, CRANK_ROCKER)
+    Image.new("RGB", (800, 600), (250, 0, 0)).save(tmp_path / "m.png")
+    monkeypatch.chdir(tmp_path.parent)  # the JSON names the image as given, relative to nowhere now
+    data = json.loads(rec.read_text())
+    data["image"] = "m.png"
+    rec.write_text(json.dumps(data))
+    anim = animate_file(rec, tmp_path / "m.gif")
+    first = np.asarray(Image.open(anim.gif_path).convert("RGB"))
+    assert first[5, 5, 0] > 200 and first[5, 5, 1] < 180  # the red page, faded, not white paper
+
+
+@pytest.mark.parametrize("family,seed", [("fourbar-crank-rocker", 3), ("watt1", 3), ("stephenson3", 1),
+                                         ("jansen", 3)])
+def test_generated_mechanisms_keep_their_bar_lengths(family, seed):
+    from linknet.mechanisms import random_mechanism
+
+    mech = random_mechanism(np.random.default_rng(seed), family=family, partial_prob=0.0, extra_point_prob=0.0)
+    assert_moves_rigidly(simulate(mech.linkage, mech.crank))
+
+
+def assert_moves_rigidly(motion):
+    """Every bar keeps its drawn length within 1e-6 of it at every pose; ground stays put; the
+    motion passes through the drawn pose (the assembly branch of the drawing)."""
+    lk = motion.linkage
+    assert motion.moving and len(motion.angles) > 20, motion.message
+    e = np.asarray(lk.edges)
+    pos = motion.positions
+    lengths = np.linalg.norm(pos[:, e[:, 0]] - pos[:, e[:, 1]], axis=2)
+    assert np.all(np.abs(lengths - lk.link_lengths()) <= 1e-6 * lk.link_lengths())
+    assert np.allclose(pos[:, list(lk.ground)], lk.joints[list(lk.ground)])
+    assert np.abs(pos[motion.drawn_index] - lk.joints).max() < 1e-9

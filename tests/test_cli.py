@@ -1,0 +1,238 @@
+"""The ``linknet`` command's recognize / animate / export: one line per bad input, the others
+still processed, coordinates in the input's pixels, animations and pylinkage scripts."""
+
+import json
+import struct
+import subprocess
+import sys
+import zlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from PIL import Image
+
+from linknet.candidates import Candidates, Solution, recognition_json
+from linknet.cli import main
+from linknet.linkage import Linkage
+
+
+def _png_header_only(path: Path, width: int, height: int) -> Path:
+    """A PNG whose header claims ``width`` x ``height`` (and a token of pixel data)."""
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(b"\0" * 64))
+                     + chunk(b"IEND", b""))
+    return path
+
+
+@pytest.fixture(scope="module")
+def figure():
+    """A generated four-bar figure (800 x 600) and its linkage."""
+    from linknet.mechanisms import random_mechanism
+    from linknet.render import render
+
+    rng = np.random.default_rng(7)
+    mech = random_mechanism(rng, family="fourbar-crank-rocker", partial_prob=0.0, extra_point_prob=0.0)
+    r = render(mech, "capsule_classic", rng)
+    return r.image, r.linkage
+
+
+@pytest.fixture(scope="module")
+def untrained_checkpoint(tmp_path_factory):
+    """A real checkpoint of an untrained model: loads, finds nothing (for input-handling tests)."""
+    from linknet.bodies import BodyDetector
+    from linknet.config import load_config
+    from linknet.joints import build_joint_detector
+    from linknet.pipeline import Model, save_model
+
+    cfg = load_config(overrides={"optimizer.runs": 1})
+    model = Model(cfg, build_joint_detector(cfg.joints, cfg.features), BodyDetector("dg"))
+    return save_model(model, tmp_path_factory.mktemp("ckpt") / "untrained.pt")
+
+
+@pytest.fixture
+def label_as_vision(monkeypatch, figure):
+    """The vision stages (g1-h2) replaced by the figure's label, at working scale (800 x 600),
+    plus two false joints and five false connections; the optimizer and all after it are real."""
+    _, lk = figure
+    n = lk.num_joints
+    joints = np.concatenate([lk.joints, [[60.0, 60.0], [740.0, 70.0]]])
+    false = {(0, 2): 0.3, (1, 3): 0.2, (3, n): 0.4, (1, n + 1): 0.3, (n, n + 1): 0.2}
+    edges = sorted(set(lk.edges) | set(false))
+    cands = Candidates(joints, np.r_[np.ones(n), 0.4, 0.3], edges, [false.get(e, 1.0) for e in edges])
+
+    def fake(model, grey):
+        assert grey.shape == (600, 800)  # every input reaches the detectors at working scale
+        return cands
+    monkeypatch.setattr("linknet.pipeline.candidates", fake)
+    return lk
+
+
+def _errors(text: str) -> list[str]:
+    return [line for line in text.splitlines() if line.startswith("linknet: error:")]
+
+
+def test_bad_inputs_one_line_each_and_the_others_still_processed(tmp_path, capsys, figure, label_as_vision,
+                                                                  untrained_checkpoint):
+    rgb, lk = figure
+    good = tmp_path / "good.png"
+    Image.fromarray(rgb).resize((1600, 1200), Image.Resampling.LANCZOS).save(good)  # an upscaled copy
+    (tmp_path / "empty.png").write_bytes(b"")
+    whole = (tmp_path / "whole.png")
+    Image.fromarray(rgb).save(whole)
+    (tmp_path / "truncated.png").write_bytes(whole.read_bytes()[: whole.stat().st_size // 2])
+    (tmp_path / "notes.png").write_text("a shopping list, not a picture\n")
+    _png_header_only(tmp_path / "huge.png", 20000, 20000)
+    bad = {"missing.png": "no such file", "empty.png": "empty file", "truncated.png": "truncated",
+           "notes.png": "not an image file", "huge.png": "image too large"}
+    files = [str(tmp_path / n) for n in ("missing.png", "empty.png", "truncated.png", "notes.png", "huge.png")]
+    out = tmp_path / "out"
+    rc = main(["recognize", *files[:3], str(good), *files[3:], "--out", str(out),
+               "--checkpoint", str(untrained_checkpoint), "--set", "optimizer.runs=1"])
+    captured = capsys.readouterr()
+    assert rc == 1
+    errors = _errors(captured.err)
+    assert len(errors) == len(bad) == len(captured.err.strip().splitlines())
+    for line, (name, fault) in zip(errors, bad.items()):
+        assert line.startswith(f"linknet: error: {tmp_path / name}: ") and fault in line, line
+    assert sorted(p.name for p in out.iterdir()) == ["good.json", "good.png"]
+    data = json.loads((out / "good.json").read_text())
+    assert (data["image"], data["width"], data["height"]) == (str(good), 1600, 1200)
+    top = data["solutions"][0]
+    # coordinates are the input's pixels: the label's joints scaled by 2 (pixel centres aligned)
+    expected = (lk.joints + 0.5) * 2 - 0.5
+    joints = np.asarray(top["joints"])
+    assert len(joints) == lk.num_joints
+    assert np.abs(np.sort(joints, axis=0) - np.sort(expected, axis=0)).max() < 0.02
+    cand = np.asarray(data["candidates"]["joints"])
+    assert np.abs(cand[: lk.num_joints, :2] - expected).max() < 0.02
+    assert f"{good}: 4 joints, 4 bodies" not in captured.out  # (3 bars and a frame: 3 bodies)
+    assert f"{good}: 4 joints, 3 bodies, ground" in captured.out
+    assert Image.open(out / "good.png").size[1] == 1200
+
+
+def test_output_is_spec_section_2(tmp_path, capsys, figure, label_as_vision, untrained_checkpoint):
+    rgb, lk = figure
+    Image.fromarray(rgb).save(tmp_path / "f.png")
+    assert main(["recognize", str(tmp_path / "f.png"), "--out", str(tmp_path / "o"),
+                 "--checkpoint", str(untrained_checkpoint), "--set", "optimizer.runs=2"]) == 0
+    data = json.loads((tmp_path / "o" / "f.json").read_text())
+    assert {"image", "width", "height", "candidates", "solutions"} <= set(data)
+    assert all(len(j) == 3 for j in data["candidates"]["joints"])
+    assert all(len(e) == 3 and e[0] < e[1] for e in data["candidates"]["edges"])
+    sols = data["solutions"]
+    assert [s["rank"] for s in sols] == list(range(1, len(sols) + 1)) and len(sols) >= 5
+    distinct = {frozenset(map(tuple, (np.asarray(s["joints"])[np.asarray(s["edges"])]).round(1).reshape(-1, 4)
+                          .tolist())) for s in sols}
+    assert len(distinct) == len(sols)
+    for s in sols:
+        assert set(s) >= {"rank", "joints", "edges", "bodies", "ground", "feasible", "objectives"}
+        lk_s = Linkage(s["joints"], [tuple(e) for e in s["edges"]], s["ground"])
+        assert [list(b) for b in lk_s.bodies] == s["bodies"]
+        assert set(s["objectives"]) == {"joint_likelihood", "connection_likelihood", "residual_joints",
+                                        "residual_connections", "feasibility"}
+    top = sols[0]
+    assert top["feasible"] and len(top["ground"]) == 2
+
+
+def test_recognize_and_animate_in_one_call(tmp_path, capsys, figure, label_as_vision, untrained_checkpoint):
+    rgb, lk = figure
+    Image.fromarray(rgb).save(tmp_path / "f.png")
+    assert main(["recognize", str(tmp_path / "f.png"), "--out", str(tmp_path / "o"), "--animate",
+                 "--checkpoint", str(untrained_checkpoint), "--set", "optimizer.runs=1"]) == 0
+    out = capsys.readouterr().out
+    assert "turns fully" in out and "f.gif" in out
+    gif = Image.open(tmp_path / "o" / "f.gif")
+    assert gif.n_frames > 10
+    paths = np.loadtxt(tmp_path / "o" / "f.csv", delimiter=",", skiprows=1)
+    assert paths.shape == (360, 1 + 2 * lk.num_joints)
+    # the drawn pose is the first row, in the input's pixels
+    top = json.loads((tmp_path / "o" / "f.json").read_text())["solutions"][0]
+    assert np.abs(paths[0, 1:].reshape(-1, 2) - np.asarray(top["joints"])).max() < 0.01
+
+
+def test_bad_crank_and_settings_are_one_line(tmp_path, capsys, untrained_checkpoint):
+    Image.new("L", (800, 600), 255).save(tmp_path / "x.png")
+    for argv, fault in ((["--crank", "a,b"], "--crank takes 'G,M'"),
+                        (["--set", "joints.method=svm"], "only the optimizer's settings"),
+                        (["--set", "optimizer.runs=two"], "optimizer.runs' must be an integer")):
+        rc = main(["recognize", str(tmp_path / "x.png"), "--out", str(tmp_path / "o"),
+                   "--checkpoint", str(untrained_checkpoint), *argv])
+        err = capsys.readouterr().err
+        assert rc == 2 and len(err.strip().splitlines()) == 1 and fault in err, err
+
+
+def test_checkpoint_of_another_version(tmp_path, capsys, untrained_checkpoint):
+    state = torch.load(untrained_checkpoint, weights_only=True)
+    state["version"] = 0
+    torch.save(state, tmp_path / "old.pt")
+    Image.new("L", (800, 600), 255).save(tmp_path / "x.png")
+    rc = main(["recognize", str(tmp_path / "x.png"), "--out", str(tmp_path / "o"), "--checkpoint",
+               str(tmp_path / "old.pt")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1
+    assert err[0].startswith(f"linknet: error: {tmp_path / 'old.pt'}: checkpoint version 0 does not match")
+
+
+def test_subprocess_reports_without_traceback(tmp_path, untrained_checkpoint):
+    Image.new("RGB", (1200, 900), "white").save(tmp_path / "blank.png")
+    (tmp_path / "empty.jpg").write_bytes(b"")
+    _png_header_only(tmp_path / "huge.png", 20000, 20000)
+    files = [tmp_path / "blank.png", tmp_path / "missing.png", tmp_path / "empty.jpg", tmp_path / "huge.png"]
+    proc = subprocess.run([sys.executable, "-m", "linknet", "recognize", *map(str, files), "--out",
+                           str(tmp_path / "o"), "--checkpoint", str(untrained_checkpoint)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 1
+    assert "Traceback" not in proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == len(files), proc.stderr
+    for line, f, fault in zip(lines, files, ("no linkage found", "no such file", "empty file", "too large")):
+        assert line.startswith(f"linknet: error: {f}: ") and fault in line, line
+
+
+def _recognition_file(folder: Path, linkage: Linkage, name: str) -> Path:
+    cands = Candidates(linkage.joints, np.ones(linkage.num_joints))
+    data = recognition_json(str(folder / f"{name}.png"), 800, 600, cands, [Solution(linkage, feasible=True)])
+    path = folder / f"{name}.json"
+    path.write_text(json.dumps(data))
+    return path
+
+
+def test_animate_and_export_commands(tmp_path, capsys):
+    pytest.importorskip("pylinkage")
+    from linknet.mechanisms import random_mechanism
+
+    watt = random_mechanism(np.random.default_rng(3), family="watt1", partial_prob=0.0, extra_point_prob=0.0)
+    rec = _recognition_file(tmp_path, watt.linkage, "watt")
+    assert main(["animate", str(rec), "--out", str(tmp_path / "w.gif")]) == 0
+    assert "turns fully" in capsys.readouterr().out and (tmp_path / "w.csv").is_file()
+    assert main(["export", str(rec)]) == 0
+    script = (tmp_path / "watt.pylinkage.py").read_text()
+    namespace = {}
+    exec(compile(script, "watt.pylinkage.py", "exec"), namespace)
+    poses = list(namespace["linkage"].step(iterations=20))
+    assert len(poses) == 20 and len(poses[0]) == watt.linkage.num_joints
+    # Stephenson III needs a simultaneous solve: no pylinkage model, linknet still moves it
+    st3 = random_mechanism(np.random.default_rng(1), family="stephenson3", partial_prob=0.0, extra_point_prob=0.0)
+    rec3 = _recognition_file(tmp_path, st3.linkage, "st3")
+    capsys.readouterr()
+    assert main(["export", str(rec3)]) == 2
+    err = capsys.readouterr().err
+    assert "st3.json: not expressible in pylinkage" in err and len(err.strip().splitlines()) == 1
+    assert main(["animate", str(rec3), "--out", str(tmp_path / "s.gif")]) == 0
+    assert "rocks over" in capsys.readouterr().out
+
+
+def test_animate_reports_dof(tmp_path, capsys):
+    truss = Linkage([[100, 400], [200, 250], [300, 400]], [(0, 1), (1, 2)], [0, 2])
+    five_bar = Linkage([[200, 400], [230, 320], [400, 250], [560, 320], [600, 400]],
+                       [(0, 1), (1, 2), (2, 3), (3, 4)], [0, 4])
+    files = [_recognition_file(tmp_path, truss, "truss"), _recognition_file(tmp_path, five_bar, "five")]
+    assert main(["animate", *map(str, files)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[0].startswith(f"linknet: error: {files[0]}: the linkage has 0 degrees of freedom")
+    assert err[1].startswith(f"linknet: error: {files[1]}: the linkage has 2 degrees of freedom")
+    assert not list(tmp_path.glob("*.gif"))

@@ -1,0 +1,133 @@
+"""linknet.recognize: users' images of any mode and size in, input-pixel coordinates out; the
+shipped models on generated figures and sketches."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from linknet.errors import LinknetError
+from linknet.fileio import load_grey
+from linknet.recognize import (MODELS_DIR, PreparedImage, load_default_model, prepare_image,
+                               recognize_file, shipped_checkpoint, with_optimizer)
+
+TEXTBOOK = MODELS_DIR / "textbook.pt"
+SKETCH = MODELS_DIR / "sketch.pt"
+
+
+def _drawing(seed=0, family="fourbar-crank-rocker", style="capsule_classic"):
+    """A generated figure: (RGB uint8 800 x 600, its linkage)."""
+    from linknet.mechanisms import random_mechanism
+    from linknet.render import render
+
+    rng = np.random.default_rng(seed)
+    mech = random_mechanism(rng, family=family, partial_prob=0.0, extra_point_prob=0.0)
+    r = render(mech, style, rng)
+    return r.image, r.linkage
+
+
+@pytest.fixture(scope="module")
+def drawing():
+    return _drawing()
+
+
+def _save_modes(rgb: np.ndarray, folder: Path) -> dict[str, Path]:
+    """The same picture as PNG L / RGB / RGBA (transparent paper) / P / I;16 / LA and JPEG."""
+    grey = Image.fromarray(rgb).convert("L")
+    g = np.asarray(grey)
+    out = {}
+    for mode in ("L", "RGB", "P"):
+        out[mode] = folder / f"m_{mode}.png"
+        Image.fromarray(rgb).convert(mode).save(out[mode])
+    # transparent paper whose hidden colour is black, as many drawing programs save it
+    rgba = np.zeros(rgb.shape[:2] + (4,), np.uint8)
+    rgba[..., 3] = 255 - g
+    out["RGBA"] = folder / "m_RGBA.png"
+    Image.fromarray(rgba, "RGBA").save(out["RGBA"])
+    out["LA"] = folder / "m_LA.png"
+    Image.fromarray(np.stack([g, np.full_like(g, 255)], -1), "LA").save(out["LA"])
+    out["I;16"] = folder / "m_16.png"
+    Image.fromarray(g.astype(np.uint16) * 257).save(out["I;16"])
+    out["JPEG"] = folder / "m.jpg"
+    Image.fromarray(rgb).save(out["JPEG"], quality=95)
+    return out
+
+
+def test_every_image_mode_gives_the_same_grey(tmp_path, drawing):
+    rgb, _ = drawing
+    reference = np.asarray(Image.fromarray(rgb).convert("L"), np.float32) / 255.0
+    for mode, path in _save_modes(rgb, tmp_path).items():
+        prep = prepare_image(path)
+        assert prep.grey.shape == (600, 800) and prep.grey.dtype == np.float32, mode
+        assert prep.rgb.shape == (600, 800, 3) and prep.rgb.dtype == np.uint8, mode
+        assert (prep.sx, prep.sy) == (1.0, 1.0)
+        diff = np.abs(prep.grey - reference)
+        if mode == "RGBA":
+            # alpha flattened onto white: ink = 1 - alpha, exactly the grey picture
+            assert diff.max() <= 1.5 / 255, mode
+        elif mode in ("JPEG", "P"):
+            assert diff.mean() < 0.04, mode  # lossy: JPEG blocks, a dithered 216-colour palette
+        else:
+            assert diff.max() <= 1.5 / 255, mode
+    # a training image at working size reaches the detectors unresampled, as in training
+    Image.fromarray(rgb).save(tmp_path / "t.png")
+    assert np.array_equal(prepare_image(tmp_path / "t.png").grey, load_grey(tmp_path / "t.png"))
+
+
+@pytest.mark.parametrize("size", [(2000, 1500), (500, 375), (1003, 677), (480, 960)])
+def test_resized_copies_map_back_to_input_pixels(tmp_path, drawing, size):
+    rgb, linkage = drawing
+    w, h = size
+    path = tmp_path / "scaled.png"
+    Image.fromarray(rgb).resize((w, h), Image.Resampling.LANCZOS).save(path)
+    prep = prepare_image(path)
+    assert max(prep.grey.shape) == 800 and prep.rgb.shape[:2] == (h, w)
+    # the labelled joints, in the scaled copy's pixels (pixel centres map onto pixel centres)
+    joints_in = (linkage.joints + 0.5) * [w / 800, h / 600] - 0.5
+    working = prep.to_working(joints_in)
+    assert np.allclose(prep.to_input(working), joints_in)
+    if w * 3 == h * 4:  # the drawing's aspect: working scale is the drawing itself
+        assert prep.grey.shape == (600, 800)
+        assert np.abs(working - linkage.joints).max() < 1.0
+        original = np.asarray(Image.fromarray(rgb).convert("L"), np.float32) / 255.0
+        assert np.abs(prep.grey - original).mean() < 0.03
+    else:
+        s = 800 / max(w, h)
+        assert prep.grey.shape == (round(h * s), round(w * s))
+        assert np.allclose(working, (joints_in + 0.5) * s - 0.5, atol=0.01 * 800 / min(w, h))
+
+
+def test_too_small_or_thin_images_are_refused(tmp_path):
+    Image.new("L", (20, 20), 255).save(tmp_path / "tiny.png")
+    Image.new("L", (5000, 200), 255).save(tmp_path / "strip.png")
+    with pytest.raises(LinknetError, match="tiny.png: image is 20 x 20"):
+        prepare_image(tmp_path / "tiny.png")
+    with pytest.raises(LinknetError, match="strip.png: image is 5000 x 200: at working scale \\(800 x 32\\)"):
+        prepare_image(tmp_path / "strip.png")
+
+
+def test_optimizer_settings_change_and_are_validated():
+    from linknet.bodies import BodyDetector
+    from linknet.config import load_config
+    from linknet.joints import build_joint_detector
+    from linknet.pipeline import Model
+
+    cfg = load_config()
+    model = Model(cfg, build_joint_detector(cfg.joints, cfg.features), BodyDetector("dg"))
+    fast = with_optimizer(model, {"runs": 1, "generations": 5})
+    assert fast.config.optimizer.runs == 1 and fast.config.optimizer.generations == 5
+    assert model.config.optimizer.runs == cfg.optimizer.runs and fast.joints is model.joints
+    with pytest.raises(LinknetError, match="optimizer.runs' must be an integer"):
+        with_optimizer(model, {"runs": "many"})
+    with pytest.raises(LinknetError, match="unknown config key 'optimizer.speed'"):
+        with_optimizer(model, {"speed": 3})
+
+
+def test_unknown_style_and_missing_shipped_model(monkeypatch, tmp_path):
+    with pytest.raises(LinknetError, match="unknown style 'photo'"):
+        shipped_checkpoint("photo")
+    monkeypatch.setattr("linknet.recognize.MODELS_DIR", tmp_path)
+    with pytest.raises(LinknetError, match="sketch.pt: the shipped sketch model is missing"):
+        load_default_model("sketch")
