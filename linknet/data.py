@@ -87,6 +87,15 @@ def make_sample(split: str, index: int, subset: str, config: Config, seed: int):
     return rendering, mech
 
 
+def _label_extra(rendering, mech) -> dict:
+    """Optional label keys: the mechanism family and, as in the real-world labels, the drawn
+    frame links between ground pivots."""
+    extra = {"mechanism": mech.family}
+    if rendering.ground_ground_edges:
+        extra["ground_ground_edges"] = [list(e) for e in rendering.ground_ground_edges]
+    return extra
+
+
 def _versions() -> dict:
     import linknet.mechanisms as mechanisms
 
@@ -143,7 +152,7 @@ def generate_split(split: str, out: str | os.PathLike, config: Config, count: in
             save_image(tmp / "images" / f"{name}.png", rendering.image, compress_level=1)
             label = Label(image=f"images/{name}.png", width=g.width, height=g.height,
                           linkage=rendering.linkage, subset=subset, kind=rendering.kind,
-                          extra_points=rendering.extra_points, extra={"mechanism": mech.family})
+                          extra_points=rendering.extra_points, extra=_label_extra(rendering, mech))
             write_label(tmp / "labels" / f"{name}.json", label)
         save_config(tmp / "config.yaml", config)
         atomic_write_json(tmp / "dataset.json", {**key, "hash": split_hash(key)})

@@ -77,7 +77,11 @@ def test_every_style_draws_every_joint_on_ink(style):
     r = render(mech, style, np.random.default_rng(7))
     assert r.image.shape == (600, 800, 3) and r.image.dtype == np.uint8
     assert r.kind == style_kind(style)
-    assert r.linkage.edges == mech.linkage.edges and r.linkage.ground == mech.linkage.ground
+    # the label is the mechanism's, plus a frame link where one was drawn between ground pivots
+    added = set(r.linkage.edges) - set(mech.linkage.edges)
+    assert set(mech.linkage.edges) <= set(r.linkage.edges) and added == set(r.ground_ground_edges)
+    assert all(set(e) <= set(mech.linkage.ground) for e in added)
+    assert r.linkage.ground == mech.linkage.ground and r.linkage.mobility() == 1
     assert len(r.extra_points) == len(mech.extra_points)
     assert_labels_on_ink(r)
     # the four-bar in another pose and seed, too
@@ -107,6 +111,25 @@ def test_pins_are_drawn_exactly_at_the_labels(style, monkeypatch):
         assert np.min(np.linalg.norm(drawn - p, axis=1)) < 1e-9
     # ghosted poses of software figures draw more pins; never fewer than the labels
     assert len(drawn) >= len(expected)
+
+
+def test_frame_links_are_drawn_and_labelled():
+    from dataclasses import replace
+
+    import linknet.render.textbook as textbook
+
+    style = replace(sample_style("stick_diagram", np.random.default_rng(0)), frame_link_prob=1.0)
+    mech = sixbar()
+    pair = textbook.frame_link(mech.linkage, style, np.random.default_rng(0))
+    assert pair is not None and set(pair) <= set(mech.linkage.ground)
+    r = render(mech, style, np.random.default_rng(1))
+    assert len(r.ground_ground_edges) == 1
+    (a, b), = r.ground_ground_edges
+    # ink along the frame link's middle (dashed or solid: some pixel near the middle third)
+    p, q = r.linkage.joints[a], r.linkage.joints[b]
+    assert any(ink_near(r.image, p + t * (q - p), 4.0) for t in np.linspace(0.35, 0.65, 7))
+    never = replace(style, frame_link_prob=0.0)
+    assert render(mech, never, np.random.default_rng(1)).ground_ground_edges == ()
 
 
 def test_render_is_deterministic_byte_for_byte():

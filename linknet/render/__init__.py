@@ -21,13 +21,13 @@ from linknet.render.sketch import SketchPen, erased_marks, scribbles
 from linknet.render.styles import (FAMILIES, SKETCHERS, SOFTWARE_FAMILIES, TEST_FAMILIES, TEST_SKETCHERS,
                                    TEXTBOOK_FAMILIES, FigureStyle, SketchHand, sample_style, sketcher)
 from linknet.render.software import draw_grid
-from linknet.render.textbook import ExactPen, draw_figure
+from linknet.render.textbook import ExactPen, draw_figure, frame_link
 
 __all__ = ["Rendering", "render", "FAMILIES", "TEXTBOOK_FAMILIES", "SOFTWARE_FAMILIES", "TEST_FAMILIES",
            "SKETCHERS", "TEST_SKETCHERS", "RENDER_VERSION", "style_kind"]
 
 # Bump when a change to the renderer changes its images: cached datasets are keyed on it.
-RENDER_VERSION = 2
+RENDER_VERSION = 3
 
 
 @dataclass(frozen=True, eq=False)
@@ -38,12 +38,15 @@ class Rendering:
     - ``linkage``: the mechanism's joints (after any warp), edges and ground.
     - ``extra_points`` ``(K, 2)``: tracer points drawn like pins (after any warp).
     - ``style``: the conventions it was drawn in; ``kind`` is the label's ``kind``.
+    - ``ground_ground_edges``: edges of ``linkage`` that are a drawn frame link between two
+      ground pivots (labelled, since the drawing shows them; listed as the real labels do).
     """
 
     image: np.ndarray
     linkage: Linkage
     extra_points: np.ndarray
     style: FigureStyle
+    ground_ground_edges: tuple[tuple[int, int], ...] = ()
 
     @property
     def kind(self) -> str:
@@ -106,6 +109,7 @@ def render(mechanism: Mechanism, style: str | FigureStyle, rng: np.random.Genera
     linkage = mechanism.linkage
     extra = np.asarray(mechanism.extra_points, float).reshape(-1, 2)
     canvas = Canvas(width, height, scale)
+    frame = frame_link(linkage, style, rng)
     motion = None
     if style.curve_prob > 0 or style.ghosts:
         motion = _motion(mechanism, steps=48)
@@ -116,11 +120,11 @@ def render(mechanism: Mechanism, style: str | FigureStyle, rng: np.random.Genera
         pen = SketchPen(canvas, rng, hand, style.ink)
         if rng.random() < hand.erase_prob:
             erased_marks(pen, linkage.joints, rng, int(rng.integers(1, 5)), style.line_width)
-        draw_figure(pen, mechanism, linkage, extra, replace(style, grid="none"), rng, width, height, None)
+        draw_figure(pen, mechanism, linkage, extra, replace(style, grid="none"), rng, width, height, None, frame)
         if rng.random() < hand.scribble_prob:
             scribbles(pen, linkage.joints, rng, int(rng.integers(1, 6)), style.text_size)
     else:
-        draw_figure(ExactPen(canvas, rng), mechanism, linkage, extra, style, rng, width, height, motion)
+        draw_figure(ExactPen(canvas, rng), mechanism, linkage, extra, style, rng, width, height, motion, frame)
     ink = canvas.finish()
 
     if style.texture > 0 or style.speckles or style.paper != (255, 255, 255):
@@ -142,4 +146,6 @@ def render(mechanism: Mechanism, style: str | FigureStyle, rng: np.random.Genera
         img = effects.jpeg(img, style.jpeg)
     joints = homography_points(h, linkage.joints)
     extra_out = homography_points(h, extra) if len(extra) else np.zeros((0, 2))
-    return Rendering(img, Linkage(joints, linkage.edges, linkage.ground), extra_out, style)
+    edges = linkage.edges + ((frame,) if frame else ())
+    return Rendering(img, Linkage(joints, edges, linkage.ground), extra_out, style,
+                     (tuple(sorted(frame)),) if frame else ())

@@ -47,6 +47,7 @@ class FigureStyle:
     lengths_prob: float = 0.0
     crank_disc_prob: float = 0.0   # the crank drawn as a disc with lightening holes
     pin_arrows_prob: float = 0.0   # small rotation arrows around the pins
+    frame_link_prob: float = 0.0   # a drawn frame link between two ground pivots (labelled)
     dimension_prob: float = 0.0
     angle_prob: float = 0.0
     omega_prob: float = 0.0
@@ -111,22 +112,26 @@ _BASES = {
         pin_arrows_prob=0.25,
         caption_prob=0.6, paper=(252, 251, 246), blur=0.5, noise=0.02, jpeg=85),
     "grey_bars": FigureStyle(
+        frame_link_prob=0.15,
         family="grey_bars", kind="textbook", bar="filled", bar_width=16, line_width=1.5,
         bar_fill=(190, 190, 190), plate="filled", plate_fill=(215, 215, 215), pin="ring",
         pin_radius=5.0, ground="bearing", ground_size=24, letters="letters", face="sans",
         text_size=17, link_numbers=True, omega_prob=0.3, caption_prob=0.5, axes="arrows"),
     "stick_diagram": FigureStyle(
+        frame_link_prob=0.2,
         family="stick_diagram", kind="textbook", bar="line", bar_width=4.0, line_width=2.0,
         plate="filled", plate_fill=(150, 150, 150), pin="dot", pin_radius=5.0, ground="triangle",
         ground_size=26, letters="letters", face="times", text_size=22, dimension_prob=0.5,
         angle_prob=0.5, omega_prob=0.4, caption_prob=0.5),
     "vector_loop": FigureStyle(
+        frame_link_prob=0.4,
         family="vector_loop", kind="textbook", bar="vector", bar_width=3.0, line_width=2.0,
         palette=((190, 50, 30), (40, 140, 40), (30, 60, 220), (0, 0, 0), (120, 60, 160)),
         plate="sticks", pin="none", pin_radius=4.0, ground="block", ground_size=24,
         letters="letters", face="times_bold", text_size=24, angle_prob=0.8, omega_prob=0.5,
         ref_lines_prob=0.7, axes="arrows"),
     "atlas_scan": FigureStyle(
+        frame_link_prob=0.4,
         family="atlas_scan", kind="textbook", bar="line", bar_width=2.6, line_width=2.0,
         plate="outlined", corner_radius=2, pin="double_ring", pin_radius=7.0, ground="none",
         letters="letters", face="times_bold", text_size=22, dimension_prob=0.4, caption_prob=0.8,
@@ -253,7 +258,7 @@ def sketcher(name: str) -> tuple[SketchHand, FigureStyle]:
         ground_size=float(rng.uniform(16, 30)),
         letters=str(rng.choice(["letters", "O_numbers", "P_numbers", "none"])),
         text_size=float(rng.uniform(16, 28)), text_colour=ink, link_numbers=bool(rng.random() < 0.3),
-        dimension_prob=float(rng.uniform(0, 0.3)), angle_prob=float(rng.uniform(0, 0.5)),
+        dimension_prob=float(rng.uniform(0, 0.3)), frame_link_prob=float(rng.uniform(0.0, 0.5)), angle_prob=float(rng.uniform(0, 0.5)),
         omega_prob=float(rng.uniform(0, 0.4)), axes=str(rng.choice(["none", "none", "arrows"])),
         grid={"none": "none", "ruled": "ruled", "squares": "squares", "dots": "dots"}[paper_kind],
         grid_colour=tuple(int(v) for v in rng.choice([(150, 180, 220), (190, 190, 190), (170, 210, 200)])),

@@ -505,12 +505,43 @@ def draw_linkage_bodies(pen, mech: Mechanism, linkage: Linkage, extra: np.ndarra
             draw_plate(pen, pts, style, colour, alpha)
 
 
+def frame_link(linkage: Linkage, style: FigureStyle, rng) -> tuple[int, int] | None:
+    """Two ground pivots to join by a drawn frame link, or None: the pair must not share a
+    neighbour (that would merge bodies) and its line must pass clear of every other joint."""
+    if len(linkage.ground) < 2 or rng.random() >= style.frame_link_prob:
+        return None
+    g = list(linkage.ground)
+    pairs = [(a, b) for i, a in enumerate(g) for b in g[i + 1:] if (a, b) not in linkage.edges]
+    rng.shuffle(pairs)
+    graph = linkage.graph()
+    for a, b in pairs:
+        if set(graph[a]) & set(graph[b]):
+            continue
+        p, q = linkage.joints[a], linkage.joints[b]
+        others = np.delete(linkage.joints, [a, b], axis=0)
+        t = np.clip((others - p) @ (q - p) / max(float((q - p) @ (q - p)), 1e-9), 0, 1)
+        if len(others) == 0 or np.min(np.linalg.norm(p + t[:, None] * (q - p) - others, axis=1)) > style.pin_radius + 12:
+            return (a, b)
+    return None
+
+
+def draw_frame_link(pen, p, q, style: FigureStyle, rng) -> None:
+    """The frame drawn between two ground pivots: dashed or solid, as books and students do."""
+    w = max(style.line_width, 1.2)
+    if rng.random() < 0.6:
+        dashed(pen, p, q, style.ink, w, float(rng.uniform(6, 14)), float(rng.uniform(4, 8)))
+    else:
+        pen.stroke([p, q], style.ink, w)
+
+
 def draw_figure(pen, mech: Mechanism, linkage: Linkage, extra: np.ndarray, style: FigureStyle,
-                rng: np.random.Generator, width: int, height: int, motion=None) -> None:
+                rng: np.random.Generator, width: int, height: int, motion=None,
+                frame: tuple[int, int] | None = None) -> None:
     """Draw one mechanism figure in ``style`` through ``pen`` (see module docstring).
 
     ``motion``: None, or ``(positions (T, N, 2), closed)`` of the simulated crank motion, for
-    the coupler curves and ghosted poses of software figures.
+    the coupler curves and ghosted poses of software figures. ``frame``: two ground pivots
+    joined by a drawn frame link (see :func:`frame_link`), or None.
     """
     from linknet.render import software
 
@@ -531,6 +562,8 @@ def draw_figure(pen, mech: Mechanism, linkage: Linkage, extra: np.ndarray, style
         if draw_crank_disc(pen, linkage, mech.crank, style, rng):
             skip = crank_body
     draw_linkage_bodies(pen, mech, linkage, extra, style, skip=skip)
+    if frame is not None:
+        draw_frame_link(pen, linkage.joints[frame[0]], linkage.joints[frame[1]], style, rng)
     for g in linkage.ground:
         draw_ground(pen, linkage.joints[g], ground_direction(linkage, g), style)
     for k, p in enumerate(linkage.joints):
