@@ -56,7 +56,7 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     torch.set_num_threads(1)
     progress = not args.no_progress
-    start = time.perf_counter()
+    start, start_cpu = time.perf_counter(), time.process_time()
     if args.split:
         default = Path("configs") / f"{args.split}.yaml"
         config = load_config(args.config or (default if default.is_file() else None))
@@ -76,6 +76,8 @@ def main(argv=None) -> int:
         results, records = evaluate_split(args.split, config, out, conditions, config.evaluate.max_images,
                                           progress=progress, log=lambda m: print(f"evaluate: {m}", file=sys.stderr))
         results["wall_seconds"] = time.perf_counter() - start
+        # one thread: CPU time is what the run costs on an otherwise idle core
+        results["cpu_seconds"] = time.process_time() - start_cpu
         atomic_write_json(out / "results.json", results)
         report = write_split_report(results, records, out)
         from linknet.data import cached_split
@@ -118,6 +120,7 @@ def main(argv=None) -> int:
             truth_of=lambda label: scoring_truth(label, ev.ground_ground_edges, ev.ghost_joints),
             seed=args.seed, progress=progress)
         results["wall_seconds"] = time.perf_counter() - start
+        results["cpu_seconds"] = time.process_time() - start_cpu
         results["conventions"] = {"ground_ground_edges": ev.ground_ground_edges, "ghost_joints": ev.ghost_joints}
         atomic_write_json(out / "results.json", results)
         report = write_dataset_report(results, records, out, str(data))
@@ -126,7 +129,8 @@ def main(argv=None) -> int:
         print(", ".join(f"{k} {results[k]:.3f}" for k in
                         ("joint_ap", "body_ap", "solvable", "solved", "top1", "top5", "user_effort_ratio")
                         if results.get(k) is not None))
-    print(f"wrote {out / 'results.json'} and {report} in {time.perf_counter() - start:.0f} s", file=sys.stderr)
+    print(f"wrote {out / 'results.json'} and {report} in {time.perf_counter() - start:.0f} s "
+          f"({time.process_time() - start_cpu:.0f} s CPU)", file=sys.stderr)
     return 0
 
 
