@@ -168,12 +168,12 @@ def build_parser() -> argparse.ArgumentParser:
     m.set_defaults(func=_cmd_import_labelme)
 
     r = sub.add_parser("recognize", help="recognize linkages in images (SPEC section 2 JSON + overlay PNG)")
-    r.add_argument("images", nargs="+")
-    r.add_argument("--out", required=True)
+    r.add_argument("images", nargs="+", help="image files (PNG, JPEG, ...; any size, grey, colour or 16-bit)")
+    r.add_argument("--out", required=True, help="folder for NAME.json (SPEC section 2) and NAME.png per image")
     r.add_argument("--checkpoint", default=None, help="a model from train.py (default: the shipped one)")
     r.add_argument("--style", choices=["textbook", "sketch"], default="textbook",
                    help="which shipped model to use when no checkpoint is given")
-    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--seed", type=int, default=0, help="the optimizer's seed (same seed, same solutions)")
     r.add_argument("--animate", action="store_true", help="also write NAME.gif and NAME.csv of the motion")
     r.add_argument("--crank", default=None, help="driving crank as 'G,M' (ground pivot, moving joint)")
     r.add_argument("--set", action="append", default=[], metavar="optimizer.KEY=VALUE",

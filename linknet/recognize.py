@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -116,7 +117,10 @@ def prepare_image(path: str | os.PathLike, working_side: int = WORKING_SIDE) -> 
             or too small or thin to hold a linkage.
     """
     path = Path(path)
-    rgb = load_rgb(path)
+    with warnings.catch_warnings():
+        # PIL warns of "decompression bombs" above 89 Mpx; fileio's own limit gives the one line
+        warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+        rgb = load_rgb(path)
     h, w = rgb.shape[:2]
     if min(w, h) < MIN_INPUT_SIDE:
         raise LinknetError(f"image is {w} x {h}: too small to hold a linkage (at least "

@@ -144,3 +144,20 @@ def assert_moves_rigidly(motion):
     assert np.all(np.abs(lengths - lk.link_lengths()) <= 1e-6 * lk.link_lengths())
     assert np.allclose(pos[:, list(lk.ground)], lk.joints[list(lk.ground)])
     assert np.abs(pos[motion.drawn_index] - lk.joints).max() < 1e-9
+
+
+def test_pylinkage_moves_a_six_bar_on_linknet_branch():
+    pytest.importorskip("pylinkage")
+    from linknet.mechanisms import random_mechanism
+
+    mech = random_mechanism(np.random.default_rng(3), family="watt1", partial_prob=0.0, extra_point_prob=0.0)
+    lk = mech.linkage
+    pl_linkage, order = to_pylinkage(lk, crank=mech.crank)
+    poses = np.zeros((90, lk.num_joints, 2))
+    for t, pose in enumerate(pl_linkage.step(iterations=90)):
+        poses[t, order] = pose
+    motion = simulate(lk, mech.crank, steps=360)
+    assert motion.full_rotation
+    # every pylinkage pose is one of linknet's poses: the same motion on the same assembly branch
+    nearest = np.abs(poses[:, None] - motion.positions[None]).max(axis=(2, 3)).min(axis=1)
+    assert nearest.max() < 1e-6 * lk.link_lengths().min()

@@ -131,3 +131,28 @@ def test_unknown_style_and_missing_shipped_model(monkeypatch, tmp_path):
     monkeypatch.setattr("linknet.recognize.MODELS_DIR", tmp_path)
     with pytest.raises(LinknetError, match="sketch.pt: the shipped sketch model is missing"):
         load_default_model("sketch")
+
+
+# --------------------------------------------------------------------------- the shipped models
+# Generated with fixed seeds (a data seed the shipped models were not trained on), in styles of
+# each split. Measured rates over more images are in the report; these cases pin them.
+
+def _generated(kind: str, family: str, seed: int, style: str):
+    from linknet.mechanisms import random_mechanism
+    from linknet.render import render
+
+    rng = np.random.default_rng([seed, 6])
+    mech = random_mechanism(rng, family=family, partial_prob=0.0, extra_point_prob=0.0)
+    return mech, render(mech, style, rng)
+
+
+def _recognize_generated(model, tmp_path, kind, family, seed, style):
+    from linknet.metrics import match_radius, solution_correct
+
+    mech, r = _generated(kind, family, seed, style)
+    path = tmp_path / f"{kind}_{family}.png"
+    Image.fromarray(r.image).save(path)
+    result = recognize_file(model, path, tmp_path / "out")
+    radius = match_radius(800, 600)
+    ranks = [k for k, s in enumerate(result.solutions, 1) if solution_correct(s.linkage, r.linkage, radius)]
+    return mech, r, result, (ranks[0] if ranks else None)
