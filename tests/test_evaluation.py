@@ -249,3 +249,21 @@ def test_add_pr_curve_raw_counts():
     # least confident threshold first: all three in (2 TP, 1 FP), then top two, then the top one
     assert calls["tp"] == [2, 1, 1] and calls["fp"] == [1, 1, 0] and calls["fn"] == [2, 3, 3]
     assert calls["r"] == [0.5, 0.25, 0.25] and calls["n"] == 3
+
+
+def test_evaluate_script_arguments():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("evaluate_script", Path(__file__).parents[1] / "evaluate.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    args = script.parse_args(["--split", "sketch", "--conditions", "all", "--train-images", "0"])
+    from linknet.config import Config
+
+    config = script._with_eval(Config(), args, split="sketch")
+    assert config.data.split == "sketch" and config.evaluate.train_images == 0
+    assert parse_conditions(args.conditions) == tuple(range(1, 9))
+    args = script.parse_args(["--data", "d", "--out", "o", "--ground-ground-edges", "optional"])
+    assert script._with_eval(Config(), args).evaluate.ground_ground_edges == "optional"
+    with pytest.raises(SystemExit):
+        script.parse_args(["--split", "textbook", "--data", "d"])
