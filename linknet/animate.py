@@ -186,7 +186,8 @@ def _background(data: dict, json_path: Path, image: str | os.PathLike | None) ->
 
 
 def animate_file(json_path: str | os.PathLike, gif_path: str | os.PathLike, crank=None,
-                 rank: int = 1, image: str | os.PathLike | None = None, steps: int = 360) -> Animation:
+                 rank: int = 1, image: str | os.PathLike | None = None, steps: int = 360,
+                 max_frames: int = 72) -> Animation:
     """Animate solution ``rank`` of a recognizer output file (SPEC section 2).
 
     Args:
@@ -196,6 +197,8 @@ def animate_file(json_path: str | os.PathLike, gif_path: str | os.PathLike, cran
         rank: which solution (1 = top).
         image: draw over this image instead of the one the file names (found as given or beside
             the JSON; white paper where neither exists).
+        steps: poses per full crank turn in the CSV.
+        max_frames: GIF frames per sweep.
     """
     json_path = Path(json_path)
     data, _, solutions = read_recognition(json_path)
@@ -210,4 +213,4 @@ def animate_file(json_path: str | os.PathLike, gif_path: str | os.PathLike, cran
     if width < 1 or height < 1:
         raise LinknetError(f"malformed recognition file (size {width} x {height})", json_path)
     return animate_linkage(linkage, _background(data, json_path, image), gif_path, crank=crank,
-                           steps=steps, source=json_path)
+                           steps=steps, source=json_path, max_frames=max_frames)

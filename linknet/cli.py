@@ -116,7 +116,8 @@ def _cmd_animate(args) -> int:
     for path in args.files:
         out = Path(args.out) if args.out and len(args.files) == 1 else Path(path).with_suffix(".gif")
         try:
-            anim = animate_file(path, out, crank=args.crank, rank=args.rank, image=args.image)
+            anim = animate_file(path, out, crank=args.crank, rank=args.rank, image=args.image,
+                                max_frames=args.frames)
         except LinknetError as e:
             failed += 1
             print(f"linknet: error: {e}", file=sys.stderr)
@@ -186,6 +187,7 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--crank", default=None, help="driving crank as 'G,M' (ground pivot, moving joint)")
     a.add_argument("--rank", type=int, default=1, help="which solution to animate (1 = top)")
     a.add_argument("--image", default=None, help="draw over this image instead of the one named in the JSON")
+    a.add_argument("--frames", type=int, default=72, help="GIF frames per crank sweep")
     a.set_defaults(func=_cmd_animate)
 
     x = sub.add_parser("export", help="a recognized solution as a pylinkage script")

@@ -99,13 +99,14 @@ def test_bad_crank_is_named(tmp_path):
     with pytest.raises(LinknetError, match="--crank takes 'G,M'"):
         animate_file(rec, tmp_path / "m.gif", crank="0-1")
     # the crank may be given either way round
-    anim = animate_file(rec, tmp_path / "m.gif", crank="1,0")
+    anim = animate_file(rec, tmp_path / "m.gif", crank="1,0", max_frames=8)
     assert anim.motion.crank == (0, 1)
 
 
 def test_rocker_reports_its_dead_points(tmp_path):
     double_rocker = Linkage([[200, 400], [150, 250], [450, 200], [600, 400]], [(0, 1), (1, 2), (2, 3)], [0, 3])
-    anim = animate_file(_write_recognition(tmp_path, double_rocker), tmp_path / "r.gif")
+    anim = animate_file(_write_recognition(tmp_path, double_rocker), tmp_path / "r.gif", max_frames=16)
+    assert Image.open(anim.gif_path).n_frames == 2 * 9 - 2  # 9 poses there, 7 back between the ends
     assert "rocks over" in anim.summary and "dead points at" in anim.summary
     angles = np.loadtxt(anim.csv_path, delimiter=",", skiprows=1)[:, 0]
     lo, hi = np.degrees(anim.motion.range)
@@ -119,7 +120,7 @@ def test_background_found_beside_the_json(tmp_path, monkeypatch):
     data = json.loads(rec.read_text())
     data["image"] = "m.png"
     rec.write_text(json.dumps(data))
-    anim = animate_file(rec, tmp_path / "m.gif")
+    anim = animate_file(rec, tmp_path / "m.gif", max_frames=4)
     first = np.asarray(Image.open(anim.gif_path).convert("RGB"))
     assert first[5, 5, 0] > 200 and first[5, 5, 1] < 180  # the red page, faded, not white paper
 

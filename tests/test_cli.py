@@ -207,7 +207,8 @@ def test_animate_and_export_commands(tmp_path, capsys):
 
     watt = random_mechanism(np.random.default_rng(3), family="watt1", partial_prob=0.0, extra_point_prob=0.0)
     rec = _recognition_file(tmp_path, watt.linkage, "watt")
-    assert main(["animate", str(rec), "--out", str(tmp_path / "w.gif")]) == 0
+    assert main(["animate", str(rec), "--out", str(tmp_path / "w.gif"), "--frames", "12"]) == 0
+    assert Image.open(tmp_path / "w.gif").n_frames == 12
     assert "turns fully" in capsys.readouterr().out and (tmp_path / "w.csv").is_file()
     assert main(["export", str(rec)]) == 0
     script = (tmp_path / "watt.pylinkage.py").read_text()
@@ -222,7 +223,7 @@ def test_animate_and_export_commands(tmp_path, capsys):
     assert main(["export", str(rec3)]) == 2
     err = capsys.readouterr().err
     assert "st3.json: not expressible in pylinkage" in err and len(err.strip().splitlines()) == 1
-    assert main(["animate", str(rec3), "--out", str(tmp_path / "s.gif")]) == 0
+    assert main(["animate", str(rec3), "--out", str(tmp_path / "s.gif"), "--frames", "12"]) == 0
     assert "rocks over" in capsys.readouterr().out
 
 
