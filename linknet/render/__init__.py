@@ -27,7 +27,7 @@ __all__ = ["Rendering", "render", "FAMILIES", "TEXTBOOK_FAMILIES", "SOFTWARE_FAM
            "SKETCHERS", "TEST_SKETCHERS", "RENDER_VERSION", "style_kind"]
 
 # Bump when a change to the renderer changes its images: cached datasets are keyed on it.
-RENDER_VERSION = 3
+RENDER_VERSION = 4
 
 
 @dataclass(frozen=True, eq=False)

@@ -383,13 +383,19 @@ def draw_omega(pen, c, style: FigureStyle, rng, name: str) -> None:
     pen.text(c + unit(arc[0] - c) * (r + style.text_size * 0.8), name, style.face, style.text_size * 0.85, ink)
 
 
-def draw_caption(pen, style: FigureStyle, rng, width: int, height: int, family: str) -> None:
+def draw_caption(pen, style: FigureStyle, rng, width: int, height: int, family: str,
+                 joints: np.ndarray) -> None:
+    """A figure caption below the drawing, or a title above it, where the mechanism leaves room."""
+    room_top = joints[:, 1].min() > style.text_size * 2.6 + 10
+    room_bottom = joints[:, 1].max() < height - style.text_size * 1.5 - 30
     kinds = {"fourbar": "Four-bar linkage", "watt": "Watt six-bar linkage", "stephenson": "Stephenson six-bar linkage",
              "jansen": "Jansen linkage", "klann": "Klann linkage", "eight": "Eight-bar linkage"}
     title = next((v for k, v in kinds.items() if family.startswith(k)), "Planar linkage")
     words = ["in the position shown", "with crank 2 driving", "kinematic diagram", "(schematic)", ""]
     text = f"Fig. {int(rng.integers(1, 12))}.{int(rng.integers(1, 40))}  {title} {rng.choice(words)}".strip()
-    if rng.random() < 0.3:
+    if not (room_top or room_bottom):
+        return
+    if room_top and (rng.random() < 0.3 or not room_bottom):
         pen.text((width / 2 + rng.uniform(-40, 40), rng.uniform(18, 30)), f"Analysis of the {title}", style.face,
                  style.text_size * 1.2, style.text_colour)
         return
@@ -602,6 +608,6 @@ def draw_figure(pen, mech: Mechanism, linkage: Linkage, extra: np.ndarray, style
         origin = linkage.joints[g] + np.array([rng.uniform(-40, 40), rng.uniform(30, 60)])
         draw_axes_arrows(pen, origin, style, rng)
     if rng.random() < style.caption_prob:
-        draw_caption(pen, style, rng, width, height, mech.family)
+        draw_caption(pen, style, rng, width, height, mech.family, linkage.joints)
     if rng.random() < style.legend_prob:
         software.draw_legend(pen, style, rng, width, height)
