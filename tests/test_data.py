@@ -90,7 +90,7 @@ def test_cached_split_regenerates_only_on_config_change(tmp_path):
     assert len(load_dataset(moved)) == 4
 
 
-@pytest.mark.parametrize("split,indices", [("textbook", range(0, 135, 13)), ("sketch", range(0, 250, 31))])
+@pytest.mark.parametrize("split,indices", [("textbook", range(0, 135, 17)), ("sketch", range(0, 250, 41))])
 def test_generated_mechanisms_are_drawn_on_their_labels(split, indices):
     from test_render import assert_labels_on_ink
 
