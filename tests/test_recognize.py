@@ -134,10 +134,17 @@ def test_unknown_style_and_missing_shipped_model(monkeypatch, tmp_path):
 
 
 # --------------------------------------------------------------------------- the shipped models
-# Generated with fixed seeds (a data seed the shipped models were not trained on), in styles of
-# each split. Measured rates over more images are in the issue's report; these cases pin them.
+# They run once linknet/models/{textbook,sketch}.pt are committed (train.py with the configs).
 
-def _generated(kind: str, family: str, seed: int, style: str):
+EXAMPLES = Path(__file__).resolve().parent.parent / "linknet" / "examples"
+
+
+def _shipped(path: Path):
+    return pytest.mark.skipif(not path.exists(), reason=f"{path.name} is not shipped yet")
+
+
+def _generated(family: str, seed: int, style: str):
+    """A generated figure, seeded as linknet/examples/make_examples.py seeds its examples."""
     from linknet.mechanisms import random_mechanism
     from linknet.render import render
 
@@ -146,13 +153,51 @@ def _generated(kind: str, family: str, seed: int, style: str):
     return mech, render(mech, style, rng)
 
 
-def _recognize_generated(model, tmp_path, kind, family, seed, style):
+def _correct_rank(solutions, linkage, width=800, height=600):
     from linknet.metrics import match_radius, solution_correct
 
-    mech, r = _generated(kind, family, seed, style)
-    path = tmp_path / f"{kind}_{family}.png"
-    Image.fromarray(r.image).save(path)
-    result = recognize_file(model, path, tmp_path / "out")
-    radius = match_radius(800, 600)
-    ranks = [k for k, s in enumerate(result.solutions, 1) if solution_correct(s.linkage, r.linkage, radius)]
-    return mech, r, result, (ranks[0] if ranks else None)
+    radius = match_radius(width, height)
+    return next((k for k, s in enumerate(solutions, 1) if solution_correct(s.linkage, linkage, radius)), None)
+
+
+@pytest.mark.parametrize("name,style", [pytest.param("fourbar", "textbook", marks=_shipped(TEXTBOOK)),
+                                        pytest.param("sketch", "sketch", marks=_shipped(SKETCH))])
+def test_shipped_model_recognizes_its_bundled_example(tmp_path, name, style):
+    from linknet.kinematics import simulate
+    from linknet.labels import read_label
+
+    from test_animate import assert_moves_rigidly
+
+    label = read_label(EXAMPLES / "labels" / f"{name}.json")
+    result = recognize_file(load_default_model(style), EXAMPLES / f"{name}.png", tmp_path)
+    assert _correct_rank(result.solutions, label.linkage) == 1
+    assert len(result.data["solutions"]) >= 5 or len(result.solutions) == len(result.data["solutions"])
+    assert_moves_rigidly(simulate(result.top.linkage))
+
+
+@_shipped(TEXTBOOK)
+def test_shipped_model_joints_land_on_resized_copies(tmp_path):
+    """The JSON's joints are the input's pixels: candidates found on a 2.5x and a 0.6x copy of a
+    generated figure match its joints scaled (within 2 % of the copy's diagonal)."""
+    from linknet.metrics import match_radius, solvable
+    from linknet.pipeline import candidates
+
+    from linknet.recognize import candidates_to_input
+
+    model = load_default_model("textbook")
+    _, r = _generated("fourbar-crank-rocker", 3, "capsule_classic")
+    for f in (2.5, 0.6):
+        w, h = round(800 * f), round(600 * f)
+        path = tmp_path / f"copy_{f}.png"
+        Image.fromarray(r.image).resize((w, h), Image.Resampling.LANCZOS).save(path)
+        prep = prepare_image(path)
+        cands = candidates_to_input(candidates(model, prep.grey), prep)
+        truth = r.linkage.transformed(np.array([[w / 800, 0, 0.5 * w / 800 - 0.5], [0, h / 600, 0.5 * h / 600 - 0.5]]))
+        assert solvable(cands, truth, match_radius(w, h)), f
+
+
+@_shipped(TEXTBOOK)
+def test_shipped_model_finds_nothing_on_a_blank_page(tmp_path):
+    Image.new("RGB", (1000, 700), (250, 248, 240)).save(tmp_path / "blank.png")
+    with pytest.raises(LinknetError, match="blank.png: no linkage found"):
+        recognize_file(load_default_model("textbook"), tmp_path / "blank.png", tmp_path / "out")
