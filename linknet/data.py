@@ -77,12 +77,11 @@ def split_plan(split: str, config: Config, count: int | None = None) -> list[tup
 
 def make_sample(split: str, index: int, subset: str, config: Config, seed: int):
     """Generate and draw image ``index`` of ``split``: ``(Rendering, Mechanism)``."""
-    from linknet.mechanisms import random_mechanism
+    from linknet.mechanisms import build
 
     g = config.generator
     rng = np.random.default_rng([int(seed), _SPLIT_CODE[split], int(index)])
-    mech = random_mechanism(rng, g.width, g.height, min_joint_distance=g.min_joint_distance,
-                            margin=g.margin, partial_prob=g.partial_mechanism_prob)
+    mech = build(g, rng)
     rendering = _render().render(mech, subset, rng, g.width, g.height, scale=config.render.supersample)
     return rendering, mech
 
