@@ -75,13 +75,15 @@ def rates(sets, config, seed: int = 0, rules=None):
     """Solved, top-1 and top-5 rates over candidate sets, and top-1 under every ordering rule.
 
     solved: fraction of sets whose true mechanism is in the final front of at least one run;
-    top-N: fraction of runs whose true mechanism is among the first N ordered solutions.
+    top-N: fraction of runs whose true mechanism is among the first N ordered solutions;
+    merged_top-N: fraction of sets whose true mechanism is among the first N of the result's
+    merged solutions (the non-dominated union of the runs, what the recognizer writes).
     """
     from linknet.optimize import (ORDERING_RULES, candidate_edges, evidence_of, optimize,
                                   order_solutions)
 
     rules = list(ORDERING_RULES) if rules is None else rules
-    solved, top1, top5, runs, seconds = 0, 0, 0, 0, 0.0
+    solved, top1, top5, runs, seconds, merged1, merged5 = 0, 0, 0, 0, 0.0, 0, 0
     rule_top1 = {r: 0 for r in rules}
     for k, (cands, truth) in enumerate(sets):
         want = frozenset(tuple(sorted(e)) for e in truth)
@@ -100,9 +102,12 @@ def rates(sets, config, seed: int = 0, rules=None):
                 order = order_solutions(F, r, ev)
                 rule_top1[r] += bool(len(order) and flags[order[0]])
         solved += hit_any
+        merged = [candidate_edges(s) == want for s in res.solutions]
+        merged1 += any(merged[:1])
+        merged5 += any(merged[:5])
     n = len(sets)
     return {"sets": n, "runs": runs, "solved": solved / n, "top1": top1 / runs, "top5": top5 / runs,
-            "seconds_per_run": seconds / runs,
+            "merged_top1": merged1 / n, "merged_top5": merged5 / n, "seconds_per_run": seconds / runs,
             "top1_by_ordering": {r: v / runs for r, v in rule_top1.items()}}
 
 
