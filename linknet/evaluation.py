@@ -306,7 +306,7 @@ def candidates_from_pairs(xy, conf, pairs, pair_conf) -> Candidates:
 RESULT_KEYS = ("joint_ap", "body_ap", "solvable", "solved", "top1", "top5", "user_effort_ratio")
 
 
-def _run_json(result, scale: float) -> list[dict]:
+def _run_json(result, scale: tuple[float, float]) -> list[dict]:
     """Each run's ordered solutions, compactly (SPEC section 2 extension ``runs``)."""
     out = []
     for r in result.runs:
@@ -315,22 +315,26 @@ def _run_json(result, scale: float) -> list[dict]:
     return out
 
 
-def _scaled(solution: Solution, scale: float) -> Solution:
+def _scaled(solution: Solution, scale: tuple[float, float]) -> Solution:
+    """A solution at working scale, in label (input image) pixels."""
     from linknet.linkage import Linkage
 
     lk = solution.linkage
-    return Solution(Linkage(lk.joints / scale, lk.edges, lk.ground), solution.candidate_joints,
-                    solution.feasible, solution.objectives)
+    return Solution(Linkage(lk.joints / np.asarray(scale, np.float64), lk.edges, lk.ground),
+                    solution.candidate_joints, solution.feasible, solution.objectives)
 
 
-def evaluate_image(stages: Stages, grey: np.ndarray, scale: float, label, truth: Truth,
+def evaluate_image(stages: Stages, grey: np.ndarray, scale: float | tuple[float, float], label, truth: Truth,
                    radius: float, seed: int) -> tuple[dict, dict]:
     """Every stage on one image at working scale; metrics in label pixels.
+
+    ``scale``: working pixels per label pixel, one number or ``(sx, sy)``.
 
     Returns:
         ``(record, prediction)``: the metrics record and the SPEC section 2 prediction (with the
         per-run solutions under ``runs``).
     """
+    scale = (float(scale), float(scale)) if np.isscalar(scale) else (float(scale[0]), float(scale[1]))
     t0 = time.perf_counter()
     xy, conf = stages.detect(grey)
     xy = np.asarray(xy, np.float64).reshape(-1, 2)
@@ -340,8 +344,8 @@ def evaluate_image(stages: Stages, grey: np.ndarray, scale: float, label, truth:
     t1 = time.perf_counter()
     result = stages.optimize(cands, seed)
     t2 = time.perf_counter()
-    xy_label = xy / scale
-    cands_label = cands.scaled(1 / scale, 1 / scale)
+    xy_label = xy / np.asarray(scale)
+    cands_label = cands.scaled(1 / scale[0], 1 / scale[1])
     jrec, p2t = joint_record(xy_label, conf, truth, radius)
     brec = body_record(pairs, pconf, p2t, truth)
     solutions = [_scaled(s, scale) for s in result.solutions]
@@ -380,8 +384,8 @@ def evaluate_dataset(stages: Stages, samples: list, out: str | Path, radius_frac
         radius_fraction: matching radius as a fraction of the image diagonal.
         truth_of: ``label -> Truth`` (default :func:`linknet.metrics.scoring_truth`).
         seed: optimizer seed (each image gets ``seed`` + its index).
-        load: ``path -> (grey at working scale, scale)`` (default: the recognizer's
-            :func:`linknet.recognize.prepare_image`).
+        load: ``path -> (grey at working scale, (sx, sy) working pixels per image pixel)``
+            (default: the recognizer's :func:`linknet.recognize.prepare_image`).
 
     Returns:
         ``(results, records)``: the results dict (:func:`dataset_results`, what results.json
@@ -414,11 +418,11 @@ def evaluate_dataset(stages: Stages, samples: list, out: str | Path, radius_frac
     return dataset_results(records, radius_fraction), records
 
 
-def _prepare(path) -> tuple[np.ndarray, float]:
+def _prepare(path) -> tuple[np.ndarray, tuple[float, float]]:
     from linknet.recognize import prepare_image
 
     prep = prepare_image(path)
-    return prep.grey, prep.scale
+    return prep.grey, (prep.sx, prep.sy)
 
 
 def dataset_results(records: list[dict], radius_fraction: float) -> dict:

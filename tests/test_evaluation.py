@@ -267,3 +267,22 @@ def test_evaluate_script_arguments():
     assert script._with_eval(Config(), args).evaluate.ground_ground_edges == "optional"
     with pytest.raises(SystemExit):
         script.parse_args(["--split", "textbook", "--data", "d"])
+
+
+def test_evaluate_image_maps_working_scale_to_label_pixels(tmp_path):
+    samples, labels = _dataset(tmp_path, 1)
+
+    class HalfScale(FakeStages):
+        # the detectors see the image at half size: working pixels = label pixels / 2
+        def detect(self, grey):
+            xy, conf = super().detect(grey)
+            return xy * 0.5, conf
+
+        def optimize(self, candidates, seed):
+            return super().optimize(candidates, seed)
+
+    truth = scoring_truth(labels[0])
+    record, prediction = evaluate_image(HalfScale(labels), _load("im0")[0], (0.5, 0.5), labels[0], truth, 20.0, 0)
+    assert sum(record["joints"]["tp"]) == 4
+    assert record["optimization"]["solved"]
+    np.testing.assert_allclose(prediction["solutions"][1]["joints"], labels[0].joints, atol=3.5)
