@@ -1,0 +1,110 @@
+"""Greedy foreground extraction h1 (section 5.1.2, Figure 5): drop background joint candidates.
+
+Stages: (a) saturate the darkest and brightest ``saturate`` fraction of grey levels (MATLAB's
+``imadjust(I, stretchlim(I))``); (b) Sobel edges; (c) dilate the edges by a disk of ``dilate`` px
+at 800 x 600, scaled with the image diagonal, and label the connected regions; count each region's
+edge pixels inside the middle 50 % of the image (the central box spanning the middle half of the
+width and of the height); (d) the region with the highest count is the foreground, its holes
+filled for sketches. Joint candidates outside the mask are dropped.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import ndimage
+from skimage.filters import sobel
+from skimage.morphology import disk
+
+REFERENCE_DIAGONAL = 1000.0  # 800 x 600, the size the paper's dilation radius is given for
+
+
+def saturate_grey_levels(grey: np.ndarray, fraction: float = 0.01) -> np.ndarray:
+    """Stretch grey levels so the lowest and highest ``fraction`` of pixels saturate to 0 and 1.
+
+    Where the two percentiles coincide (a nearly blank image) the image is returned unchanged,
+    as ``stretchlim`` does.
+
+    Shape:
+        (H, W) -> (H, W) float32 in [0, 1]
+    """
+    grey = np.asarray(grey, dtype=np.float32)
+    low, high = np.quantile(grey, [fraction, 1.0 - fraction])
+    if high <= low:
+        return np.clip(grey, 0.0, 1.0)
+    return np.clip((grey - low) / (high - low), 0.0, 1.0).astype(np.float32)
+
+
+def sobel_edges(grey: np.ndarray) -> np.ndarray:
+    """Binary Sobel edges with MATLAB ``edge(I, 'sobel')``'s automatic threshold.
+
+    The cut-off on the squared gradient magnitude is four times its mean.
+
+    Shape:
+        (H, W) -> (H, W) bool
+    """
+    magnitude = sobel(grey)
+    squared = magnitude * magnitude
+    mean = float(squared.mean())
+    if mean <= 0:
+        return np.zeros(grey.shape, dtype=bool)
+    return squared > 4.0 * mean
+
+
+def foreground_mask(grey: np.ndarray, saturate: float = 0.01, dilate: int = 7, fill_holes: bool = False
+                    ) -> np.ndarray:
+    """The foreground region of a drawing (section 5.1.2).
+
+    Args:
+        grey: grey image in [0, 1], 0 = ink.
+        saturate: fraction of grey levels saturated at each end.
+        dilate: dilation radius in px at 800 x 600 (the paper: 6-8); scaled with the diagonal.
+        fill_holes: fill the holes of the region (the paper does so for sketches).
+
+    Returns:
+        The mask; all False only for a blank image.
+
+    Shape:
+        (H, W) -> (H, W) bool
+    """
+    grey = np.asarray(grey)
+    if grey.ndim != 2:
+        raise ValueError(f"expected a grey (H, W) image, got shape {grey.shape}")
+    height, width = grey.shape
+    edges = sobel_edges(saturate_grey_levels(grey, saturate))
+    radius = max(1, int(round(dilate * math.hypot(height, width) / REFERENCE_DIAGONAL)))
+    dilated = ndimage.binary_dilation(edges, structure=disk(radius))
+    regions, count = ndimage.label(dilated)
+    if count == 0:
+        return np.zeros_like(dilated)
+    centre = np.zeros_like(edges)
+    centre[height // 4: height - height // 4, width // 4: width - width // 4] = True
+    votes = np.bincount(regions[edges & centre], minlength=count + 1)
+    votes[0] = 0
+    if votes.max() == 0:
+        # Nothing in the centre: fall back to the region with most edge pixels anywhere.
+        votes = np.bincount(regions[edges], minlength=count + 1)
+        votes[0] = 0
+    mask = regions == int(np.argmax(votes))
+    if fill_holes:
+        mask = ndimage.binary_fill_holes(mask)
+    return mask
+
+
+def filter_by_mask(points: np.ndarray, confidence: np.ndarray, mask: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Keep the joint candidates whose (rounded) position lies on the mask.
+
+    Shape:
+        points (K, 2) xy, confidence (K,), mask (H, W) -> (K', 2), (K',)
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    confidence = np.asarray(confidence).reshape(-1)
+    if len(points) != len(confidence):
+        raise ValueError("one confidence per point")
+    height, width = mask.shape
+    cols = np.clip(np.rint(points[:, 0]).astype(np.int64), 0, width - 1)
+    rows = np.clip(np.rint(points[:, 1]).astype(np.int64), 0, height - 1)
+    keep = np.asarray(mask, dtype=bool)[rows, cols]
+    return points[keep], confidence[keep]

@@ -1,0 +1,70 @@
+"""Greedy foreground extraction h1 (section 5.1.2)."""
+
+import numpy as np
+import pytest
+from PIL import Image, ImageDraw
+
+from linknet.foreground import filter_by_mask, foreground_mask, saturate_grey_levels, sobel_edges
+
+
+def figure(width=400, height=300, text=True):
+    """A linkage in the middle, text in a corner, and a ring-shaped sketchy outline."""
+    im = Image.new("L", (width, height), 255)
+    d = ImageDraw.Draw(im)
+    joints = [(150, 120), (250, 110), (270, 190), (140, 200)]
+    for a, b in zip(joints, joints[1:] + joints[:1]):
+        d.line([a, b], fill=0, width=3)
+    for x, y in joints:
+        d.ellipse([x - 6, y - 6, x + 6, y + 6], fill=255, outline=0, width=2)
+    if text:
+        for k in range(5):
+            d.rectangle([10 + 12 * k, 10, 18 + 12 * k, 22], outline=60)
+    return np.asarray(im, np.float32) / 255, np.array(joints, float)
+
+
+def test_saturation_stretches_the_percentiles():
+    grey = np.linspace(0.2, 0.8, 10000, dtype=np.float32).reshape(100, 100)
+    out = saturate_grey_levels(grey, 0.01)
+    assert out.min() == 0 and out.max() == 1
+    assert np.mean(out == 0) == pytest.approx(0.01, abs=0.002)
+    blank = np.ones((20, 20), np.float32)
+    np.testing.assert_array_equal(saturate_grey_levels(blank), blank)
+
+
+def test_edges_follow_strokes():
+    grey, _ = figure()
+    edges = sobel_edges(grey)
+    assert edges[108:122, 200].any()  # along the top bar, which passes (200, 115)
+    assert not edges[280:, 300:].any()  # blank paper
+
+
+def test_foreground_keeps_the_linkage_and_drops_the_text():
+    grey, joints = figure()
+    mask = foreground_mask(grey)
+    rows, cols = joints[:, 1].astype(int), joints[:, 0].astype(int)
+    assert mask[rows, cols].all()
+    assert not mask[8:25, 8:70].any()
+    xy, conf = filter_by_mask(np.array([[150.0, 120.0], [20.0, 15.0]]), np.array([2.0, 1.0]), mask)
+    np.testing.assert_array_equal(xy, [[150.0, 120.0]])
+    np.testing.assert_array_equal(conf, [2.0])
+
+
+def test_fill_holes_covers_the_inside_of_the_mechanism():
+    grey, _ = figure(text=False)
+    assert not foreground_mask(grey)[160, 205]
+    assert foreground_mask(grey, fill_holes=True)[160, 205]
+
+
+def test_dilation_scales_with_image_size():
+    grey, _ = figure(text=False)
+    small = foreground_mask(grey, dilate=7)
+    big_grey = np.asarray(Image.fromarray((grey * 255).astype(np.uint8)).resize((800, 600)), np.float32) / 255
+    big = foreground_mask(big_grey, dilate=7)
+    # Same shape at twice the size: the mask area scales with the square of the size.
+    assert big.sum() / small.sum() == pytest.approx(4.0, rel=0.15)
+
+
+def test_blank_image_gives_an_empty_mask():
+    assert not foreground_mask(np.ones((60, 80), np.float32)).any()
+    with pytest.raises(ValueError, match="grey"):
+        foreground_mask(np.ones((4, 4, 3)))
