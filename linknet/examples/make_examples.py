@@ -22,7 +22,7 @@ HERE = Path(__file__).resolve().parent
 # name: (mechanism family, seed, style or sketcher)
 EXAMPLES = {
     "fourbar": ("fourbar-crank-rocker", 3, "capsule_classic"),
-    "sketch": ("fourbar-crank-rocker", 0, "sketcher01"),
+    "sketch": ("fourbar-crank-rocker", 1, "sketcher02"),
 }
 
 
