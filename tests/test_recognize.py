@@ -201,3 +201,24 @@ def test_shipped_model_finds_nothing_on_a_blank_page(tmp_path):
     Image.new("RGB", (1000, 700), (250, 248, 240)).save(tmp_path / "blank.png")
     with pytest.raises(LinknetError, match="blank.png: no linkage found"):
         recognize_file(load_default_model("textbook"), tmp_path / "blank.png", tmp_path / "out")
+
+
+@_shipped(TEXTBOOK)
+@pytest.mark.parametrize("family,seed", [("watt1", 0), ("jansen", 0)])
+def test_shipped_model_on_a_six_bar_and_a_jansen_leg(tmp_path, family, seed):
+    """Recognized, then simulated. The recognizer does not always find these (the measured rates
+    are in the issue's report), so the motion is tested on the true mechanism where it is among
+    the solutions, and on the labelled one where it is not: either way every bar keeps its length
+    over the whole motion."""
+    from linknet.kinematics import simulate
+
+    from test_animate import assert_moves_rigidly
+
+    mech, r = _generated(family, seed, "capsule_classic")
+    Image.fromarray(r.image).save(tmp_path / f"{family}.png")
+    model = with_optimizer(load_default_model("textbook"), {"runs": 1})  # not about accuracy
+    result = recognize_file(model, tmp_path / f"{family}.png", tmp_path / "out")
+    assert result.solutions and json.loads(result.json_path.read_text())["solutions"]
+    rank = _correct_rank(result.solutions, r.linkage)
+    linkage = result.solutions[rank - 1].linkage if rank else r.linkage
+    assert_moves_rigidly(simulate(linkage, steps=180))
