@@ -49,7 +49,7 @@ def parse_args(argv=None) -> argparse.Namespace:
 def main(argv=None) -> int:
     import torch
 
-    from linknet.config import load_config, save_config
+    from linknet.config import config_to_dict, load_config, save_config
     from linknet.fileio import atomic_write_json
     from linknet.report import example_images, write_dataset_report, write_split_report, write_tensorboard
 
@@ -72,6 +72,13 @@ def main(argv=None) -> int:
               f"images of each test subset, detectors trained on "
               f"{config.evaluate.train_images or 'all'} images of the other subsets "
               f"({config.bodies.folds}-fold stacking) -> {out}", file=sys.stderr)
+        from linknet.evaluation import check_cache_key
+
+        # every setting but which conditions and how many test images: those only add or skip
+        # cached files
+        key = config_to_dict(config)
+        key["evaluate"] = {k: v for k, v in key["evaluate"].items() if k not in ("conditions", "max_images")}
+        check_cache_key(out, {"split": args.split, "config": key})
         save_config(out / "config.yaml", config)
         results, records = evaluate_split(args.split, config, out, conditions, config.evaluate.max_images,
                                           progress=progress, log=lambda m: print(f"evaluate: {m}", file=sys.stderr))
@@ -100,7 +107,7 @@ def main(argv=None) -> int:
                                                  ("solvable", "solved", "top1", "top5", "user_effort_ratio")
                                                  if o.get(k) is not None))
     else:
-        from linknet.evaluation import ModelStages, evaluate_dataset
+        from linknet.evaluation import ModelStages, check_cache_key, evaluate_dataset
         from linknet.labels import load_dataset
         from linknet.metrics import scoring_truth
         from linknet.pipeline import load_model
@@ -112,6 +119,10 @@ def main(argv=None) -> int:
         config = _with_eval(model.config, args)
         samples = load_dataset(data)
         ev = config.evaluate
+        check_cache_key(out, {"checkpoint": str(Path(args.checkpoint).resolve()) if args.checkpoint else f"shipped {args.style}",
+                              "seed": args.seed, "match_radius": ev.match_radius,
+                              "ground_ground_edges": ev.ground_ground_edges, "ghost_joints": ev.ghost_joints,
+                              "optimizer": config_to_dict(config.optimizer)})
         print(f"evaluate: {len(samples)} images of {data} with {args.checkpoint or f'the shipped {args.style} model'}"
               f", {config.optimizer.runs} NSGA-II runs each, ground-ground edges '{ev.ground_ground_edges}', "
               f"ghost joints '{ev.ghost_joints}' -> {out}", file=sys.stderr)

@@ -26,6 +26,7 @@ set (the first solution the user is shown, rank 1 of the predictions file).
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from dataclasses import dataclass, replace
@@ -242,6 +243,27 @@ def cached_json(path: Path, compute: Callable[[], dict], valid: Callable[[dict],
     data = compute()
     atomic_write_json(path, data)
     return data
+
+
+def check_cache_key(out: Path, key: dict) -> None:
+    """Tie ``out/cache`` to what its results depend on (``key``, JSON-able).
+
+    The first run writes ``out/cache/key.json``; a later run with a different key is an error
+    rather than a silent mix of results computed two ways.
+    """
+    path = Path(out) / "cache" / "key.json"
+    key = json.loads(json.dumps(key))
+    if path.is_file():
+        try:
+            old = read_json(path)
+        except LinknetError:
+            old = None
+        if old is not None and old != key:
+            changed = sorted(k for k in set(old) | set(key) if old.get(k) != key.get(k))
+            raise LinknetError(f"this output folder holds results computed with other settings "
+                               f"({', '.join(changed)} differ); choose another --out or delete its cache/",
+                               path.parent.parent)
+    atomic_write_json(path, key)
 
 
 # --------------------------------------------------------------------------- stages from a model

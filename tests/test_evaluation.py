@@ -286,3 +286,12 @@ def test_evaluate_image_maps_working_scale_to_label_pixels(tmp_path):
     assert sum(record["joints"]["tp"]) == 4
     assert record["optimization"]["solved"]
     np.testing.assert_allclose(prediction["solutions"][1]["joints"], labels[0].joints, atol=3.5)
+
+
+def test_cache_key_guards_against_mixed_settings(tmp_path):
+    from linknet.evaluation import check_cache_key
+
+    check_cache_key(tmp_path, {"ground_ground_edges": "keep", "seed": 0})
+    check_cache_key(tmp_path, {"ground_ground_edges": "keep", "seed": 0})  # same settings: resume
+    with pytest.raises(LinknetError, match="ground_ground_edges"):
+        check_cache_key(tmp_path, {"ground_ground_edges": "optional", "seed": 0})
