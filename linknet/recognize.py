@@ -202,6 +202,8 @@ def recognize_file(model, path: str | os.PathLike, out_dir: str | os.PathLike, s
     """
     from linknet.pipeline import recognize
 
+    if max_solutions is not None and max_solutions < 1:
+        raise ValueError(f"max_solutions must be at least 1, got {max_solutions}")
     t0 = time.perf_counter()
     prep = prepare_image(path)
     rec = recognize(model, prep.grey, seed=seed)
