@@ -81,7 +81,7 @@ class JointConfig:
     epochs: int = 30
     negatives_per_image: int = 60
     hard_negative_rounds: int = 1
-    nms_radius: float = 12.0
+    nms_radius: float = 20.0          # px; the match radius at 800 x 600, so one joint yields one detection
     context_scales: tuple[float, ...] = (2.0, 3.0)
     negative_distance: float = 24.0  # px at 800 x 600: negatives lie farther than this from joints
     hard_negatives_per_image: int = 60

@@ -187,7 +187,7 @@ class JointDetector(nn.Module):
 
     def __init__(self, method: str = "svm", window: int = 64, cell: int = 8, block: int = 2, bins: int = 9,
                  stride: int = 2, interpolate: bool = True, context_scales: tuple[float, ...] = (2.0, 3.0),
-                 nms_radius: float = 12.0):
+                 nms_radius: float = 20.0):
         super().__init__()
         if method not in ("svm", "csvm"):
             raise ValueError(f"method must be 'svm' or 'csvm', got {method!r}")
