@@ -77,7 +77,7 @@ class JointConfig:
 
     method: Literal["svm", "csvm"] = "svm"
     foreground: bool = True
-    svm_c: float = 0.01
+    svm_c: float = 0.1               # chosen on held-out training families (atlas_scan, simulator)
     epochs: int = 30
     negatives_per_image: int = 60
     hard_negative_rounds: int = 1
