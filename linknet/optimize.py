@@ -315,7 +315,9 @@ def run_fast_nsga2(problem: StructureProblem, params: NSGA2Parameters, seed: int
             off = off[_new_rows(off, np.concatenate([X] + parts))][:mu - n_have]
             parts.append(off)
             n_have += len(off)
-            if n_have >= mu:
+            # A small genotype space (few candidates) runs out of new rows long before pymoo's
+            # 100 attempts; an attempt that adds nothing means the space near the parents is spent.
+            if n_have >= mu or len(off) == 0:
                 break
         off = np.concatenate(parts)
         merged_X = np.concatenate([X, off])
