@@ -45,33 +45,33 @@ def load_training_data(config: Config, progress: bool = False):
 
 
 def validation_curves(model, samples, writer, step: int = 0) -> dict:
-    """Joint and body PR curves and APs on held-out samples, logged to TensorBoard."""
-    from linknet.metrics import average_precision, match_edges, match_joints, match_radius
-    from linknet.pipeline import candidates
+    """Joint and body APs on held-out samples, with their exact PR curves in TensorBoard.
 
-    j_conf, j_tp, b_conf, b_tp = [], [], [], []
-    n_joints = n_edges = 0
+    Scored as the evaluation scores (:mod:`linknet.evaluation`): detections on extra points are
+    ignored, and missed true joints and edges count in the recall.
+    """
+    from linknet.evaluation import body_record, detection_summary, joint_record
+    from linknet.metrics import match_radius, scoring_truth
+    from linknet.pipeline import candidates
+    from linknet.report import add_pr_curve
+
+    joints, bodies = [], []
     for s in samples:
-        grey = load_grey(s.image_path)
-        c = candidates(model, grey)
-        radius = match_radius(s.label.width, s.label.height)
-        m = match_joints(c.joints, c.joint_confidence, s.label.joints, radius, s.label.extra_points)
-        keep = m.pred_to_true != -2
-        j_conf.append(c.joint_confidence[keep]); j_tp.append(m.is_tp[keep])
-        b_conf.append(c.edge_confidence)
-        b_tp.append(match_edges(c.edges, c.edge_confidence, m.pred_to_true, s.label.edges))
-        n_joints += len(s.label.joints); n_edges += len(s.label.edges)
+        c = candidates(model, load_grey(s.image_path))
+        truth = scoring_truth(s.label)
+        record, pred_to_true = joint_record(c.joints, c.joint_confidence, truth,
+                                            match_radius(s.label.width, s.label.height))
+        joints.append((s.label.subset, record))
+        bodies.append((s.label.subset, body_record(c.edges, c.edge_confidence, pred_to_true, truth)))
     out = {}
-    for name, conf, tp, n in (("joints", j_conf, j_tp, n_joints), ("bodies", b_conf, b_tp, n_edges)):
-        conf = np.concatenate(conf) if conf else np.zeros(0)
-        tp = np.concatenate(tp).astype(bool) if tp else np.zeros(0, bool)
-        out[f"{name}_ap"] = float(average_precision(conf, tp, n))
-        if writer is not None and len(conf):
-            order = np.argsort(-conf)
-            # add_pr_curve thresholds probabilities; a monotone map keeps the ranking
-            prob = 1.0 / (1.0 + np.exp(-conf[order]))
-            writer.add_pr_curve(f"val/{name}", tp[order].astype(np.int64), prob, step)
+    for name, per_image in (("joints", joints), ("bodies", bodies)):
+        summary = detection_summary(per_image)
+        out[f"{name}_ap"] = summary["ap"] or 0.0
+        out[f"{name}_map"] = summary["map"] or 0.0
+        if writer is not None:
+            add_pr_curve(writer, f"val/{name}", [r for _, r in per_image], step)
             writer.add_scalar(f"val/{name}_ap", out[f"{name}_ap"], step)
+            writer.add_scalar(f"val/{name}_map", out[f"{name}_map"], step)
     return out
 
 
@@ -103,8 +103,10 @@ def run_training(config: Config, progress: bool = False) -> dict:
     model = train(images, labels, config, progress=progress)
     seconds = time.time() - t0
     writer = SummaryWriter(log_dir=str(out))
-    for name, det in (("joints", model.joints), ("bodies", model.bodies)):
-        for tag, values in _scalar_series(f"train/{name}", getattr(det, "training_stats", None) or {}):
+    body_stats = {k: v for k, v in (getattr(model.bodies, "training", None) or {}).items()
+                  if k in ("losses", "train_ap")}
+    for name, stats in (("joints", getattr(model.joints, "training_stats", None) or {}), ("bodies", body_stats)):
+        for tag, values in _scalar_series(f"train/{name}", stats):
             for step, v in enumerate(values):
                 writer.add_scalar(tag, v, step)
     summary = {"train_images": len(train_samples), "train_seconds": round(seconds, 1)}

@@ -1,0 +1,44 @@
+"""train.py end to end on a tiny generated dataset: checkpoint, resolved config, TensorBoard."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from linknet.config import load_config
+from linknet.data import generate_split
+from linknet.labels import load_dataset
+from linknet.pipeline import load_model
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def tiny_dataset(tmp_path_factory):
+    out = tmp_path_factory.mktemp("tiny") / "data"
+    return generate_split("textbook", out, load_config(), count=8, seed=3)
+
+
+def test_train_script_writes_a_loadable_checkpoint(tiny_dataset, tmp_path):
+    subsets = sorted({s.label.subset for s in load_dataset(tiny_dataset)})
+    run = tmp_path / "run"
+    cmd = [sys.executable, str(ROOT / "train.py"),
+           "--set", f"data.dataset={tiny_dataset}", "--set", f"data.test_subsets=[{subsets[0]}]",
+           "--set", f"train.out={run}", "--set", "bodies.folds=2", "--set", "joints.method=svm",
+           "--set", "joints.hard_negative_rounds=0", "--set", "train.threads=1"]
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "val_joints_ap" in done.stdout
+    model = load_model(run / "model.pt")
+    assert model.config.bodies.folds == 2 and model.config.joints.method == "svm"
+    assert load_config(run / "config.yaml") == model.config
+    assert any(p.name.startswith("events.out.tfevents") for p in run.iterdir())
+
+
+def test_train_script_rejects_unknown_keys(tmp_path):
+    done = subprocess.run([sys.executable, str(ROOT / "train.py"), "--set", "joints.bogus=1"],
+                          capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == [done.stderr.strip()]
+    assert "unknown config key 'joints.bogus'" in done.stderr
