@@ -27,7 +27,8 @@ def _cmd_generate(args) -> int:
 def _cmd_show(args) -> int:
     from linknet.show import contact_sheet
 
-    out = contact_sheet(args.dataset, args.out, columns=args.columns, limit=args.limit)
+    out = contact_sheet(args.dataset, args.out, columns=args.columns, limit=args.limit,
+                        per_subset=args.per_subset)
     print(f"wrote {out}")
     return 0
 
@@ -161,6 +162,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", required=True)
     s.add_argument("--columns", type=int, default=6)
     s.add_argument("--limit", type=int, default=None)
+    s.add_argument("--per-subset", type=int, default=None, help="at most N images of each subset")
     s.set_defaults(func=_cmd_show)
 
     m = sub.add_parser("import-labelme", help="convert LabelMe annotation files into a SPEC dataset")

@@ -8,6 +8,8 @@ side by side.
 
 from __future__ import annotations
 
+from collections import Counter
+
 import os
 from pathlib import Path
 
@@ -45,7 +47,7 @@ def overlay(sample: Sample, line_width: int = 2) -> Image.Image:
 
 
 def contact_sheet(dataset_dir: str | os.PathLike, out_png: str | os.PathLike, columns: int = 6,
-                  limit: int | None = None, cell: int = 300) -> Path:
+                  limit: int | None = None, cell: int = 300, per_subset: int | None = None) -> Path:
     """Write a PNG grid of the dataset's images with labels drawn over.
 
     Args:
@@ -54,6 +56,8 @@ def contact_sheet(dataset_dir: str | os.PathLike, out_png: str | os.PathLike, co
         columns: thumbnails per row.
         limit: at most this many images (the first ones by name); None: all.
         cell: thumbnail width in pixels (height 3/4 of it, plus a caption line).
+        per_subset: at most this many images of each subset (the first by name), so that one
+            sheet shows every family or sketcher; None: no such cap.
 
     Returns:
         The path written.
@@ -61,6 +65,14 @@ def contact_sheet(dataset_dir: str | os.PathLike, out_png: str | os.PathLike, co
     if columns < 1:
         raise LinknetError(f"columns must be at least 1, got {columns}", "<show>")
     samples = load_dataset(dataset_dir)
+    if per_subset is not None:
+        taken: Counter = Counter()
+        kept = []
+        for sample in samples:
+            taken[sample.label.subset] += 1
+            if taken[sample.label.subset] <= per_subset:
+                kept.append(sample)
+        samples = kept
     if limit is not None:
         samples = samples[:max(int(limit), 0)]
     if not samples:

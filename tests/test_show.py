@@ -35,3 +35,12 @@ def test_contact_sheet_and_overlay(tmp_path):
         contact_sheet(data, tmp_path / "x.png", columns=0)
     with pytest.raises(LinknetError):
         contact_sheet(tmp_path / "missing", tmp_path / "x.png")
+
+
+def test_contact_sheet_per_subset(tmp_path):
+    config = Config(render=RenderConfig(textbook_count=12))
+    data = generate_split("textbook", tmp_path / "d", config, count=12, progress=False)
+    subsets = {s.label.subset for s in load_dataset(data)}
+    assert len(subsets) < 12  # some subsets have two images
+    out = contact_sheet(data, tmp_path / "sheet.png", columns=1, cell=100, per_subset=1)
+    assert Image.open(out).size[1] == len(subsets) * (75 + 30)
