@@ -82,6 +82,7 @@ def test_image_modes_load_as_grey(tmp_path, mode):
     assert g[7, 7] < 0.05 and g[0, 0] > 0.95
 
 
+@pytest.mark.skipif(not REALWORLD.is_dir(), reason="../shared/realworld is not beside this checkout")
 def test_realworld_dataset_loads():
     samples = load_dataset(REALWORLD, check_images=True)
     assert len(samples) == 26
