@@ -89,6 +89,14 @@ def pair_features(time: np.ndarray, distance: np.ndarray, joint_confidence: np.n
     return np.stack(columns, 1) if k > 1 else np.zeros((0, len(columns)))
 
 
+def positive_connections(joints, joint_confidence, pairs, pair_confidence) -> Candidates:
+    """g2's decision (section 5.2.2): the pairs with positive confidence; every joint is kept."""
+    pair_confidence = np.asarray(pair_confidence, np.float64).reshape(-1)
+    keep = pair_confidence > 0
+    return Candidates(joints, joint_confidence, np.asarray(pairs, np.int64).reshape(-1, 2)[keep],
+                      pair_confidence[keep])
+
+
 def filter_unused_joints(candidates: Candidates) -> Candidates:
     """h2: drop the joints left with no connection (section 5.2.2), re-indexing the edges."""
     used = np.zeros(candidates.num_joints, bool)
@@ -169,8 +177,7 @@ class BodyDetector:
         Follow with :func:`filter_unused_joints` (h2).
         """
         pairs, conf = self.score_pairs(grey, joints, joint_confidence, features)
-        keep = conf > 0
-        return Candidates(joints, joint_confidence, pairs[keep], conf[keep])
+        return positive_connections(joints, joint_confidence, pairs, conf)
 
     def to_state(self) -> dict:
         """Plain tensors and numbers (``torch.load(weights_only=True)`` safe)."""

@@ -315,11 +315,9 @@ class ModelStages:
 
 def candidates_from_pairs(xy, conf, pairs, pair_conf) -> Candidates:
     """g2's positive connections then h2 (as :meth:`linknet.bodies.BodyDetector.score`)."""
-    from linknet.bodies import filter_unused_joints
+    from linknet.bodies import filter_unused_joints, positive_connections
 
-    pair_conf = np.asarray(pair_conf, np.float64)
-    keep = pair_conf > 0
-    return filter_unused_joints(Candidates(xy, conf, np.asarray(pairs).reshape(-1, 2)[keep], pair_conf[keep]))
+    return filter_unused_joints(positive_connections(xy, conf, pairs, pair_conf))
 
 
 # --------------------------------------------------------------------------- --data mode
