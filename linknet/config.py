@@ -82,6 +82,10 @@ class JointConfig:
     negatives_per_image: int = 60
     hard_negative_rounds: int = 1
     nms_radius: float = 20.0          # px; the match radius at 800 x 600, so one joint yields one detection
+    # Root peaks above this distance are proposed. The paper keeps distances above 0; inside the
+    # margin (-0.5) recall on the training families rises from 0.91 to 0.96 for 3 more
+    # detections an image (bench/study_joint_threshold.py), and a missed joint is unrecoverable.
+    proposal_threshold: float = -0.5
     context_scales: tuple[float, ...] = (2.0, 3.0)
     negative_distance: float = 24.0  # px at 800 x 600: negatives lie farther than this from joints
     hard_negatives_per_image: int = 60

@@ -367,8 +367,8 @@ class JointDetector(nn.Module):
                             for k in range(len(self.geometries))], 1).numpy()
 
     @torch.no_grad()
-    def detect(self, grey: np.ndarray, mask: np.ndarray | None = None, use_context: bool | None = None
-               ) -> tuple[np.ndarray, np.ndarray]:
+    def detect(self, grey: np.ndarray, mask: np.ndarray | None = None, use_context: bool | None = None,
+               threshold: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """Joint candidates of one image.
 
         Args:
@@ -377,6 +377,7 @@ class JointDetector(nn.Module):
                 context classifiers run.
             use_context: re-score with the context classifiers; None: when ``method="csvm"``.
                 False on a CSVM gives its root classifier alone (the plain SVM).
+            threshold: root distance above which peaks are proposed (the paper: 0).
 
         Returns:
             (xy, confidence): window centres ``(K, 2)`` in pixels and confidences ``(K,)``,
@@ -391,7 +392,7 @@ class JointDetector(nn.Module):
             raise LinknetError("this joint detector has no context classifiers (method 'svm')", "joints.method")
         height, width = grey.shape
         votes = self.votes(grey)
-        rows, cols, confidence = self.peaks(votes, height, width)
+        rows, cols, confidence = self.peaks(votes, height, width, threshold=threshold)
         if mask is not None:
             mask = np.asarray(mask, dtype=bool)
             if mask.shape != grey.shape:

@@ -55,7 +55,7 @@ def detect_joints(detector, grey: np.ndarray, config: Config, use_context: bool 
 
     if use_context is None:
         use_context = config.joints.method == "csvm"
-    xy, conf = detector.detect(grey, use_context=use_context)
+    xy, conf = detector.detect(grey, use_context=use_context, threshold=config.joints.proposal_threshold)
     if config.joints.foreground:
         fg = config.foreground
         mask = foreground_mask(grey, saturate=fg.saturate, dilate=fg.dilate, fill_holes=fg.fill_holes)
