@@ -10,9 +10,11 @@ core and, unlike wall time, does not grow when other jobs share the machine.
 
 ``python bench/bench_optimize.py --study`` measures, on noisy candidates made from labelled random
 mechanisms (``linknet.optimize.noisy_candidates``), the solved / top-1 / top-5 rates of both
-engines on the same candidate sets, and the top-1 rate of every ordering rule of
+engines on the same candidate sets, the top-1 rate of every ordering rule of
 ``linknet.optimize.ORDERING_RULES`` (the ordering only re-sorts each run's distinct solutions,
-so all rules are scored on the same runs). Prints one JSON object.
+so all rules are scored on the same runs), and the top-1 rate of the default rule for several
+prior costs of a body (``BODY_LOG_PRIOR``; chosen on ``--seed 0``, checked on ``--seed 1000`` and
+``--seed 2000``). Prints one JSON object.
 """
 
 from __future__ import annotations
@@ -30,6 +32,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 ONE_THREAD = {k: "1" for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
+
+
+BODY_COSTS = (0.0, 0.5, 1.0, 1.5, 2.0, 3.0)
 
 
 def labelled_mechanisms(count: int, seed: int):
@@ -79,12 +84,14 @@ def rates(sets, config, seed: int = 0, rules=None):
     merged_top-N: fraction of sets whose true mechanism is among the first N of the result's
     merged solutions (the non-dominated union of the runs, what the recognizer writes).
     """
-    from linknet.optimize import (ORDERING_RULES, candidate_edges, evidence_of, optimize,
-                                  order_solutions)
+    from linknet.optimize import (ORDERING_RULES, candidate_edges, evidence_of,
+                                  hypothesis_log_posterior, optimize, order_solutions)
 
     rules = list(ORDERING_RULES) if rules is None else rules
     solved, top1, top5, runs, seconds, merged1, merged5 = 0, 0, 0, 0, 0.0, 0, 0
     rule_top1 = {r: 0 for r in rules}
+    costs = BODY_COSTS if rules else ()
+    cost_top1 = {c: 0 for c in costs}
     for k, (cands, truth) in enumerate(sets):
         want = frozenset(tuple(sorted(e)) for e in truth)
         res = optimize(cands, config, seed=seed + k)
@@ -101,6 +108,10 @@ def rates(sets, config, seed: int = 0, rules=None):
             for r in rules:
                 order = order_solutions(F, r, ev)
                 rule_top1[r] += bool(len(order) and flags[order[0]])
+            for c in costs:
+                key = [F[:, 4], ~ev.groundable, -hypothesis_log_posterior(ev, c)]
+                order = np.lexsort([np.round(np.asarray(k, np.float64), 12) for k in key][::-1])
+                cost_top1[c] += bool(len(order) and flags[order[0]])
         solved += hit_any
         merged = [candidate_edges(s) == want for s in res.solutions]
         merged1 += any(merged[:1])
@@ -108,7 +119,8 @@ def rates(sets, config, seed: int = 0, rules=None):
     n = len(sets)
     return {"sets": n, "runs": runs, "solved": solved / n, "top1": top1 / runs, "top5": top5 / runs,
             "merged_top1": merged1 / n, "merged_top5": merged5 / n, "seconds_per_run": seconds / runs,
-            "top1_by_ordering": {r: v / runs for r, v in rule_top1.items()}}
+            "top1_by_ordering": {r: v / runs for r, v in rule_top1.items()},
+            "top1_by_body_cost": {str(c): v / runs for c, v in cost_top1.items()}}
 
 
 def _time_child(repeats: int) -> dict:

@@ -132,7 +132,7 @@ class OptimizerConfig:
     min_joint_distance: float = 20.0
     # how the distinct solutions of the final front are ranked, and how ground pivots are
     # inferred (see linknet.optimize.ORDERING_RULES / GROUND_RULES, chosen by measured top-1)
-    ordering: str = "feasibility_groundable_then_likelihood"
+    ordering: str = "feasibility_groundable_then_posterior"
     ground: str = "mobility_search"
 
 

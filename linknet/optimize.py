@@ -382,7 +382,7 @@ class FrontEvidence:
 
     Shape: ``joint_used`` ``(S, N)``, ``edge_present`` ``(S, M)`` bool; ``joint_score`` ``(N,)``,
     ``edge_score`` ``(M,)`` normalised confidences; ``groundable`` ``(S,)`` bool, see
-    :func:`groundable`.
+    :func:`groundable`; ``bodies`` ``(S,)`` the number of maximal cliques (rigid bodies).
     """
 
     joint_used: np.ndarray
@@ -390,6 +390,7 @@ class FrontEvidence:
     joint_score: np.ndarray
     edge_score: np.ndarray
     groundable: np.ndarray
+    bodies: np.ndarray
 
 
 def groundable(num_joints: int, bodies) -> bool:
@@ -431,6 +432,25 @@ def hypothesis_log_likelihood(ev: FrontEvidence, clip: float = 0.02) -> np.ndarr
     return (ev.joint_used @ np.log(js / (1 - js))) + (ev.edge_present @ np.log(es / (1 - es)))
 
 
+# Prior cost of one rigid body, in nats (the study in bench/bench_optimize.py --study: top-1 on
+# the selection set 0.50 at 0 and 0.69 from 1 to 2, on two held-out sets 0.45 / 0.55 at 0 and
+# 0.74 / 0.74 at 1.5).
+BODY_LOG_PRIOR = 1.5
+
+
+def hypothesis_log_posterior(ev: FrontEvidence, body_cost: float = BODY_LOG_PRIOR) -> np.ndarray:
+    """``(S,)``: :func:`hypothesis_log_likelihood` plus a log prior of ``-body_cost`` per rigid body.
+
+    Independent evidence alone favours any feasible hypothesis that adds a moderately confident
+    false detection: a dyad (two binary links and a pivot) hung on a true joint keeps one degree
+    of freedom and every graph-theoretic constraint, and a ternary plate split into binary links
+    stays feasible when one of its edges is weak. Both add bodies. The prior prefers the simpler
+    mechanism unless the extra detections outweigh ``body_cost`` nats a body (Occam's razor; the
+    drawings the recognizer meets are four-, six- and eight-bars).
+    """
+    return hypothesis_log_likelihood(ev) - body_cost * ev.bodies
+
+
 def _normalised_sum(F):
     lo, hi = F.min(axis=0), F.max(axis=0)
     span = np.where(hi > lo, hi - lo, 1.0)
@@ -453,20 +473,22 @@ ORDERING_RULES = {
     "feasibility_then_likelihood": lambda F, ev: [F[:, 4], -hypothesis_log_likelihood(ev)],
     "feasibility_groundable_then_likelihood": lambda F, ev: [
         F[:, 4], ~ev.groundable, -hypothesis_log_likelihood(ev)],
+    "feasibility_groundable_then_posterior": lambda F, ev: [
+        F[:, 4], ~ev.groundable, -hypothesis_log_posterior(ev)],
     "feasibility_groundable_then_confidence": lambda F, ev: [
         F[:, 4], ~ev.groundable, F[:, 0] + F[:, 1]],
     "sum_all": lambda F, ev: [F.sum(axis=1)],
 }
-DEFAULT_ORDERING = "feasibility_groundable_then_likelihood"
+DEFAULT_ORDERING = "feasibility_groundable_then_posterior"
 
 
 def front_evidence(problem: "StructureProblem", edge_present: np.ndarray) -> FrontEvidence:
     """:class:`FrontEvidence` of distinct masked solutions given by their counted edges."""
     used = (edge_present.astype(np.float32) @ problem.incidence) > 0
-    ground_ok = np.array([groundable(problem.num_joints,
-                                     clique_matrices(problem.num_joints, problem.edges[row]).cliques)
-                          for row in edge_present], bool)
-    return FrontEvidence(used, edge_present, problem.joint_score, problem.edge_score, ground_ok)
+    cliques = [clique_matrices(problem.num_joints, problem.edges[row]).cliques for row in edge_present]
+    ground_ok = np.array([groundable(problem.num_joints, c) for c in cliques], bool)
+    return FrontEvidence(used, edge_present, problem.joint_score, problem.edge_score, ground_ok,
+                         np.array([len(c) for c in cliques], np.int64))
 
 
 def evidence_of(candidates: Candidates, solutions) -> FrontEvidence:
@@ -481,7 +503,8 @@ def evidence_of(candidates: Candidates, solutions) -> FrontEvidence:
         used[r, list(s.candidate_joints)] = True
     ground_ok = np.array([groundable(s.linkage.num_joints, s.linkage.bodies) for s in solutions], bool)
     return FrontEvidence(used, present, normalised_confidence(candidates.joint_confidence),
-                         normalised_confidence(candidates.edge_confidence), ground_ok)
+                         normalised_confidence(candidates.edge_confidence), ground_ok,
+                         np.array([len(s.linkage.bodies) for s in solutions], np.int64))
 
 
 def order_solutions(F: np.ndarray, rule: str = DEFAULT_ORDERING,

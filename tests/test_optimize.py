@@ -9,7 +9,7 @@ from linknet.config import OptimizerConfig
 from linknet.constraints import graph_theoretic_constraints
 from linknet.linkage import Linkage
 from linknet.optimize import (
-    EMPTY_OBJECTIVES, NSGA2Parameters, StructureProblem, candidate_edges, edge_gene,
+    EMPTY_OBJECTIVES, NSGA2Parameters, StructureProblem, candidate_edges, distinct_solutions, edge_gene,
     genotype_length, infer_ground, noisy_candidates, normalised_confidence, optimize,
     order_solutions, rank_and_crowding, run_fast_nsga2, run_seeds, solution_rank,
     tournament_winners, unique_rows)
@@ -166,6 +166,30 @@ def test_ordering_puts_feasible_first_then_lowest_sum():
     F = np.array([[-0.9, -0.9, 0.1, 0.1, -0.75], [-0.5, -0.5, 0.4, 0.4, -1.0],
                   [-0.8, -0.8, 0.2, 0.2, -1.0]])
     assert order_solutions(F, "feasibility_then_sum").tolist() == [2, 1, 0]
+
+
+def test_posterior_ordering_prefers_the_four_bar_to_one_with_a_hung_dyad():
+    from linknet.constraints import graph_theoretic_constraints as gtc
+    from linknet.optimize import evidence_of
+
+    lk = four_bar()
+    # a dyad 2-4-5 hung on the coupler joint and a new pivot: still one DOF, still feasible
+    joints = np.concatenate([lk.joints, [[lk.joints[2, 0] + 90.0, lk.joints[2, 1] + 40.0],
+                                         [lk.joints[2, 0] + 150.0, lk.joints[3, 1]]]])
+    truth = list(lk.edges)
+    dyad = truth + [(2, 4), (4, 5)]
+    assert gtc(6, dyad).all()
+    c = Candidates(joints, [1.0, 0.9, 0.95, 1.0, 0.6, 0.65], dyad, [1.0, 0.9, 0.95, 0.6, 0.65])
+    problem = StructureProblem(c)
+    rows = [genes_for(problem, range(4), truth), genes_for(problem, range(6), dyad)]
+    solutions = [distinct_solutions(problem, r[None], problem.evaluate(r[None]))[0] for r in rows]
+    F = np.array([[-s.objectives[k] if k in ("joint_likelihood", "connection_likelihood", "feasibility")
+                   else s.objectives[k] for k in OBJECTIVE_NAMES] for s in solutions])
+    ev = evidence_of(c, solutions)
+    assert ev.bodies.tolist() == [3, 5]
+    # independent evidence alone takes the dyad (its detections are above half the strongest)
+    assert order_solutions(F, "feasibility_groundable_then_likelihood", ev).tolist() == [1, 0]
+    assert order_solutions(F, "feasibility_groundable_then_posterior", ev).tolist() == [0, 1]
 
 
 @pytest.mark.parametrize("name", sorted(MECHANISMS))
