@@ -66,7 +66,7 @@ def main(argv=None) -> int:
 
         conditions = parse_conditions(args.conditions) if args.conditions else parse_conditions(config.evaluate.conditions)
         print(f"evaluate: {args.split} split, conditions {', '.join(map(str, conditions))} of Table 5 "
-              f"({'; '.join(CONDITIONS[c].name for c in conditions)}), joint AP of 4 methods, body AP of 8 "
+              f"({'; '.join(CONDITIONS[c].name for c in conditions)}), joint AP of 4 methods, body AP of 10 "
               f"combinations, {config.optimizer.runs} NSGA-II runs per image, "
               f"{'all' if not config.evaluate.max_images else f'the first {config.evaluate.max_images}'} "
               f"images of each test subset, detectors trained on "

@@ -6,6 +6,10 @@ and, for SVM4, the two joint confidences. The four methods of Table 1:
 
 * ``svm4``: a soft linear SVM on ``(t_g, d_g, min confidence, max confidence)``;
 * ``svm2``: the same on ``(t_g, d_g)``;
+* ``svm6`` (ours, past the paper): SVM4's features plus whether the pair's minimum-time path
+  passes a third candidate joint and that joint's confidence (0 when it passes none). Two joints
+  of neighbouring bodies are joined by a cheap, nearly straight ink path through the joint the
+  bodies share, which SVM4 cannot tell from a body of its own;
 * ``dg``: unsupervised, ``|d_g| - dg_threshold`` (a nearly straight cheapest path: connected);
 * ``tg``: unsupervised, ``tg_threshold - |t_g|`` (a cheap path: connected; the paper's previous
   work).
@@ -38,11 +42,13 @@ from linknet.joints import fit_linear_svm
 from linknet.metrics import (IGNORED, average_precision, match_edges, match_joints, match_radius,
                              mean_average_precision, scoring_truth)
 
-METHODS = ("svm4", "svm2", "dg", "tg")
-SUPERVISED = ("svm4", "svm2")
+METHODS = ("svm4", "svm2", "dg", "tg", "svm6")
+SUPERVISED = ("svm4", "svm2", "svm6")
 FEATURE_NAMES = {"svm4": ("geodesic_time", "geodesic_distance", "min_joint_confidence",
                           "max_joint_confidence"),
                  "svm2": ("geodesic_time", "geodesic_distance"),
+                 "svm6": ("geodesic_time", "geodesic_distance", "min_joint_confidence",
+                          "max_joint_confidence", "passes_joint", "passed_joint_confidence"),
                  "dg": ("geodesic_distance",),
                  "tg": ("geodesic_time",)}
 
@@ -64,18 +70,21 @@ def all_pairs(num_joints: int) -> np.ndarray:
 
 
 def pair_features(time: np.ndarray, distance: np.ndarray, joint_confidence: np.ndarray,
-                  method: str) -> np.ndarray:
+                  method: str, through: np.ndarray | None = None) -> np.ndarray:
     """Body features of every pair of joints (the order of :func:`all_pairs`).
 
     Args:
         time: ``(K, K)`` normalized geodesic time. distance: ``(K, K)`` normalized geodesic
             distance (:func:`linknet.geodesic.geodesic_features`).
         joint_confidence: ``(K,)`` the joint detector's confidences.
-        method: ``svm4`` (t_g, d_g, min conf, max conf), ``svm2`` (t_g, d_g), ``dg`` (d_g) or
-            ``tg`` (t_g).
+        method: ``svm4`` (t_g, d_g, min conf, max conf), ``svm2`` (t_g, d_g), ``dg`` (d_g),
+            ``tg`` (t_g) or ``svm6`` (SVM4's, passes a joint, the strongest passed joint's
+            confidence).
+        through: ``(K, K, K)`` which joints each pair's path passes (``svm6`` only; the third
+            output of ``geodesic_features(..., through=True)``).
 
     Returns:
-        ``(P, F)`` float64, ``P = K (K - 1) / 2``, ``F`` = 4, 2, 1, 1.
+        ``(P, F)`` float64, ``P = K (K - 1) / 2``, ``F`` = 4, 2, 1, 1, 6.
     """
     _check_method(method)
     conf = np.asarray(joint_confidence, np.float64).reshape(-1)
@@ -84,8 +93,16 @@ def pair_features(time: np.ndarray, distance: np.ndarray, joint_confidence: np.n
         raise ValueError(f"time and distance must be ({k}, {k}) for {k} joint confidences")
     i, j = all_pairs(k).T
     t, d = np.asarray(time, np.float64)[i, j], np.asarray(distance, np.float64)[i, j]
-    columns = {"svm4": (t, d, np.minimum(conf[i], conf[j]), np.maximum(conf[i], conf[j])),
-               "svm2": (t, d), "dg": (d,), "tg": (t,)}[method]
+    svm4 = (t, d, np.minimum(conf[i], conf[j]), np.maximum(conf[i], conf[j]))
+    if method == "svm6":
+        if through is None or np.shape(through) != (k, k, k):
+            raise ValueError(f"svm6 needs the ({k}, {k}, {k}) passed-joint array of geodesic_features")
+        passed = np.asarray(through, bool)[i, j]  # (P, K)
+        any_passed = passed.any(axis=1)
+        strongest = np.where(any_passed, np.where(passed, conf[None, :], -np.inf).max(axis=1), 0.0)
+        columns = svm4 + (any_passed.astype(np.float64), strongest)
+    else:
+        columns = {"svm4": svm4, "svm2": (t, d), "dg": (d,), "tg": (t,)}[method]
     return np.stack(columns, 1) if k > 1 else np.zeros((0, len(columns)))
 
 
@@ -149,14 +166,15 @@ class BodyDetector:
         return ((z @ self.weight + self.bias) / norm).numpy()
 
     def score_pairs(self, grey: np.ndarray, joints: np.ndarray, joint_confidence: np.ndarray,
-                    features: tuple[np.ndarray, np.ndarray] | None = None
+                    features: tuple[np.ndarray, ...] | None = None
                     ) -> tuple[np.ndarray, np.ndarray]:
         """Every pair of candidate joints with its confidence (the PR curves of Figures 16, 19).
 
         Args:
             grey: ``(H, W)`` grey image in [0, 1], 0 = ink.
             joints: ``(K, 2)`` candidate joints ``(x, y)``; joint_confidence: ``(K,)``.
-            features: precomputed ``(time, distance)`` of these joints (a cache), else computed.
+            features: precomputed ``(time, distance, through)`` of these joints (a cache, see
+                :func:`cached_geodesic_features`), else computed.
 
         Returns:
             ``(pairs (P, 2), confidence (P,))``, all ``P = K (K - 1) / 2`` pairs ``i < j``.
@@ -167,8 +185,10 @@ class BodyDetector:
             raise ValueError("one confidence per joint")
         if len(joints) < 2:
             return np.zeros((0, 2), np.int64), np.zeros(0)
-        time, distance = features if features is not None else geodesic_features(grey, joints, **self.geodesic)
-        return all_pairs(len(joints)), self.confidence(pair_features(time, distance, conf, self.method))
+        if features is None:
+            features = geodesic_features(grey, joints, through=True, **self.geodesic)
+        time, distance, through = features
+        return all_pairs(len(joints)), self.confidence(pair_features(time, distance, conf, self.method, through))
 
     def score(self, grey: np.ndarray, joints: np.ndarray, joint_confidence: np.ndarray,
               features: tuple[np.ndarray, np.ndarray] | None = None) -> Candidates:
@@ -232,13 +252,14 @@ def _feature_key(grey: np.ndarray, joints: np.ndarray, geodesic: dict) -> str:
 
 
 def cached_geodesic_features(grey: np.ndarray, joints: np.ndarray, geodesic: dict,
-                             cache: dict | None) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`geodesic_features` memoised in ``cache`` by image, joints and settings."""
+                             cache: dict | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``geodesic_features(..., through=True)`` memoised in ``cache`` by image, joints and settings:
+    ``(time, distance, through)``."""
     if cache is None:
-        return geodesic_features(grey, joints, **geodesic)
+        return geodesic_features(grey, joints, through=True, **geodesic)
     key = _feature_key(grey, joints, geodesic)
     if key not in cache:
-        cache[key] = geodesic_features(grey, joints, **geodesic)
+        cache[key] = geodesic_features(grey, joints, through=True, **geodesic)
     return cache[key]
 
 
@@ -287,6 +308,7 @@ class PairSamples:
 
     time: list[np.ndarray]          # (K, K) each
     distance: list[np.ndarray]      # (K, K) each
+    through: list[np.ndarray]       # (K, K, K) each
     joints: list[np.ndarray]        # (K, 2) each
     joint_confidence: list[np.ndarray]  # (K,) each
     is_true: list[np.ndarray]       # (P,) each
@@ -294,8 +316,8 @@ class PairSamples:
 
     def features(self, method: str) -> tuple[np.ndarray, np.ndarray]:
         """Stacked features ``(N, F)`` and labels ``(N,)`` in {-1, +1} of the scored pairs."""
-        xs = [pair_features(t, d, c, method)[s] for t, d, c, s in
-              zip(self.time, self.distance, self.joint_confidence, self.scored)]
+        xs = [pair_features(t, d, c, method, p)[s] for t, d, p, c, s in
+              zip(self.time, self.distance, self.through, self.joint_confidence, self.scored)]
         ys = [np.where(y[s], 1.0, -1.0) for y, s in zip(self.is_true, self.scored)]
         f = len(FEATURE_NAMES[method])
         return (np.concatenate(xs) if xs else np.zeros((0, f))), (np.concatenate(ys) if ys else np.zeros(0))
@@ -305,16 +327,16 @@ def pair_samples(images: list[np.ndarray], labels: list, detections: list, geode
                  cache: dict | None = None, match_fraction: float = 0.02, progress: bool = False) -> PairSamples:
     """Geodesic features and truth of every pair of the given detections, image by image."""
     geodesic = dict(geodesic or {})
-    out = PairSamples([], [], [], [], [], [])
+    out = PairSamples([], [], [], [], [], [], [])
     items = zip(images, labels, detections)
     if progress:
         from tqdm import tqdm
         items = tqdm(items, total=len(images), desc="geodesic features", unit="image")
     for grey, label, (xy, conf) in items:
-        time, distance = cached_geodesic_features(grey, xy, geodesic, cache)
+        time, distance, through = cached_geodesic_features(grey, xy, geodesic, cache)
         is_true, scored = pair_truth(all_pairs(len(xy)), xy, conf, label, match_fraction)
-        for lst, v in zip((out.time, out.distance, out.joints, out.joint_confidence, out.is_true, out.scored),
-                          (time, distance, xy, conf, is_true, scored)):
+        for lst, v in zip((out.time, out.distance, out.through, out.joints, out.joint_confidence,
+                           out.is_true, out.scored), (time, distance, through, xy, conf, is_true, scored)):
             lst.append(v)
     return out
 

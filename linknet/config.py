@@ -104,9 +104,10 @@ class ForegroundConfig:
 
 @dataclass(frozen=True)
 class BodyConfig:
-    """Body detector g2 (section 5.2): svm4, svm2 or the unsupervised dg / tg scores."""
+    """Body detector g2 (section 5.2): svm4, svm2, the unsupervised dg / tg scores, or svm6 (ours:
+    svm4 plus the joint the pair's path passes, see linknet.bodies)."""
 
-    method: Literal["svm4", "svm2", "dg", "tg"] = "svm4"
+    method: Literal["svm4", "svm2", "dg", "tg", "svm6"] = "svm4"
     folds: int = 5
     svm_c: float = 1.0
     balanced: bool = True            # weigh true and false connections equally in the SVM loss
@@ -151,7 +152,7 @@ class TrainConfig:
 class EvalConfig:
     """Evaluation protocol (section 6): conditions of Table 5, matching radius."""
 
-    conditions: tuple[int, ...] = (1, 5)  # NAIVE vs GRAPH-THEORETIC at SVM+FG / SVM4
+    conditions: tuple[int, ...] = (1, 5, 9)  # NAIVE vs GRAPH-THEORETIC at SVM+FG / SVM4; ours
     match_radius: float = 0.02  # fraction of the image diagonal
     max_images: int = 0         # per test subset; 0: every image
     # training images per held-out subset (drawn at random from the other subsets); 0: all.

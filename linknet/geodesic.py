@@ -91,17 +91,35 @@ def _pixels(joints: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return np.clip(rc, 0, np.array(shape) - 1)
 
 
-def _path_length(path: list) -> float:
+def _path_length(path) -> float:
     p = np.asarray(path, np.float64)
     return float(np.sqrt((np.diff(p, axis=0) ** 2).sum(axis=1)).sum()) if len(p) > 1 else 0.0
 
 
-def _single_source(mcp: MCP_Geometric, start, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Geodesic time and minimum-time path length from ``start`` to every pixel of ``ends``."""
+def _passes(path: np.ndarray, joints: np.ndarray, radius: float) -> np.ndarray:
+    """``(K,)``: which joints lie within ``radius`` of the path, its two ends' neighbourhoods
+    (the points within ``radius`` of either end) left out; the end joints themselves are False."""
+    if len(path) < 2:
+        return np.zeros(len(joints), bool)
+    ends = path[[0, -1]].astype(np.float64)
+    p = path.astype(np.float64)
+    inner = p[(np.linalg.norm(p - ends[0], axis=1) > radius) & (np.linalg.norm(p - ends[1], axis=1) > radius)]
+    if not len(inner):
+        return np.zeros(len(joints), bool)
+    near = np.min(np.linalg.norm(inner[None, :, :] - joints[:, None, :].astype(np.float64), axis=2), axis=1) < radius
+    return near & np.all(np.linalg.norm(joints[:, None, :] - ends[None], axis=2) > 0, axis=1)
+
+
+def _single_source(mcp: MCP_Geometric, start, ends: np.ndarray, joints: np.ndarray | None = None,
+                   radius: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Geodesic time and minimum-time path length from ``start`` to every pixel of ``ends``,
+    and (with ``joints``) which of ``joints`` each path passes (:func:`_passes`), ``(E, K)``."""
     costs, _ = mcp.find_costs([tuple(start)], [tuple(e) for e in ends], find_all_ends=True)
     times = costs[ends[:, 0], ends[:, 1]]
-    lengths = np.array([_path_length(mcp.traceback(tuple(e))) for e in ends])
-    return times, lengths
+    paths = [np.asarray(mcp.traceback(tuple(e)), np.int64).reshape(-1, 2) for e in ends]
+    lengths = np.array([_path_length(p) for p in paths])
+    through = None if joints is None else np.stack([_passes(p, joints, radius) for p in paths])
+    return times, lengths, through
 
 
 def _normalize(time: np.ndarray, length: np.ndarray, rc: np.ndarray, cost: np.ndarray,
@@ -118,8 +136,8 @@ def _normalize(time: np.ndarray, length: np.ndarray, rc: np.ndarray, cost: np.nd
 
 
 def geodesic_features_reference(grey: np.ndarray, joints: np.ndarray,
-                                intensity_floor: float = INTENSITY_FLOOR, paper_white: bool = True
-                                ) -> tuple[np.ndarray, np.ndarray]:
+                                intensity_floor: float = INTENSITY_FLOOR, paper_white: bool = True,
+                                through_radius: float | None = None):
     """The straightforward computation: one full-image MCP per joint, every pair both ways.
 
     The definition :func:`geodesic_features` is checked against (and its benchmark reference).
@@ -131,25 +149,33 @@ def geodesic_features_reference(grey: np.ndarray, joints: np.ndarray,
         joints: ``(K, 2)`` joint positions ``(x, y)`` in pixels.
 
     Returns:
-        ``(time, distance)``, each ``(K, K)``: normalized geodesic time and distance.
+        ``(time, distance)``, each ``(K, K)``: normalized geodesic time and distance; with
+        ``through_radius`` also ``through`` ``(K, K, K)`` as :func:`geodesic_features` gives it
+        (from the path of joint ``min(i, j)``'s search).
     """
     cost = _cost_image(grey, intensity_floor, paper_white)
     rc = _pixels(joints, cost.shape)
     k = len(rc)
     time, length = np.zeros((k, k)), np.zeros((k, k))
+    through = np.zeros((k, k, k), bool)
     for i in range(k):
         mcp = MCP_Geometric(cost, fully_connected=True)
         costs, _ = mcp.find_costs([tuple(rc[i])])
         time[i] = costs[rc[:, 0], rc[:, 1]]
-        length[i] = [_path_length(mcp.traceback(tuple(e))) for e in rc]
+        paths = [np.asarray(mcp.traceback(tuple(e)), np.int64).reshape(-1, 2) for e in rc]
+        length[i] = [_path_length(p) for p in paths]
+        if through_radius is not None:
+            for j in range(i + 1, k):
+                through[i, j] = through[j, i] = _passes(paths[j], rc, through_radius)
     time, length = (time + time.T) / 2, (length + length.T) / 2
-    return _normalize(time, length, rc, cost)
+    t, d = _normalize(time, length, rc, cost)
+    return (t, d) if through_radius is None else (t, d, through)
 
 
 def geodesic_features(grey: np.ndarray, joints: np.ndarray, *, scale: int | None = None,
                       near_radius: float | None = None, margin: float | None = None,
-                      intensity_floor: float = INTENSITY_FLOOR, paper_white: bool = True
-                      ) -> tuple[np.ndarray, np.ndarray]:
+                      intensity_floor: float = INTENSITY_FLOOR, paper_white: bool = True,
+                      through: bool = False, through_radius: float | None = None):
     """Normalized geodesic time (Eq. 1-2) and distance (Eq. 3-4) for every pair of joints.
 
     The stages of the bounded search are listed in the module docstring.
@@ -167,12 +193,19 @@ def geodesic_features(grey: np.ndarray, joints: np.ndarray, *, scale: int | None
             diagonal.
         intensity_floor: the cost of black ink (see the module docstring).
         paper_white: divide intensities by the paper's level (the median) first.
+        through: also return which other joints each pair's minimum-time path passes.
+        through_radius: how near (pixels) a path must come to a joint to pass it; default 1 %
+            of the image diagonal (10 px at 800 x 600, about a pin marker's radius).
 
     Returns:
         ``(time, distance)``, each ``(K, K)`` symmetric: normalized geodesic time in
         ``[intensity_floor, 1]`` (low: a cheap ink path joins the pair) and normalized geodesic
         distance in ``(0, 1]`` (high: the cheapest path is nearly straight). The diagonal holds
-        time 0 and distance 1.
+        time 0 and distance 1. With ``through``, a third array ``(K, K, K)`` bool, symmetric in
+        its first two axes: ``[i, j, m]`` when the path between joints i and j comes within
+        ``through_radius`` of joint m away from its ends (m != i, j). A pair whose cheapest
+        path runs through a third joint is more likely two bodies meeting at that joint than
+        one body.
     """
     cost = _cost_image(grey, intensity_floor, paper_white)
     h, w = cost.shape
@@ -185,8 +218,11 @@ def geodesic_features(grey: np.ndarray, joints: np.ndarray, *, scale: int | None
     rc = _pixels(joints, cost.shape)
     k = len(rc)
     time, length = np.zeros((k, k)), np.zeros((k, k))
+    radius = 0.01 * diagonal if through_radius is None else float(through_radius)
+    through_out = np.zeros((k, k, k), bool)
     if k < 2:
-        return _normalize(time, length, rc, cost)
+        t, d = _normalize(time, length, rc, cost)
+        return (t, d, through_out) if through else (t, d)
     pad = int(math.ceil(margin))
     lo = np.maximum(rc.min(axis=0) - pad, 0)
     hi = np.minimum(rc.max(axis=0) + pad + 1, (h, w))
@@ -205,11 +241,14 @@ def geodesic_features(grey: np.ndarray, joints: np.ndarray, *, scale: int | None
         for i in range(k - 1):
             js = np.nonzero(band[i, i + 1:])[0] + i + 1
             if len(js):
-                time[i, js], length[i, js] = _single_source(mcp, g_rc[i], g_rc[js])
+                time[i, js], length[i, js], passed = _single_source(
+                    mcp, g_rc[i], g_rc[js], g_rc if through else None, radius / cell)
+                if through:
+                    through_out[i, js] = through_out[js, i] = passed
         t, d = _normalize(time + time.T, length + length.T, g_rc, grid)
         t_out, d_out = np.where(band, t, t_out), np.where(band, d, d_out)
     np.fill_diagonal(t_out, 0.0)
-    return t_out, d_out
+    return (t_out, d_out, through_out) if through else (t_out, d_out)
 
 
 def _bands(euclid: np.ndarray, near_radius: float, scale: int) -> list[tuple[int, np.ndarray]]:

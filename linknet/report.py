@@ -34,6 +34,7 @@ PAPER_BODY_AP = {
                "mAP": (0.51, 0.53, 0.22, 0.28, 0.13, 0.18, 0.22, 0.28)},
 }
 BODY_COLUMNS = tuple(f"{jm} {bm}" for bm in BODY_METHODS for jm in ("SVM+FG", "CSVM+FG"))
+PAPER_BODY_COLUMNS = BODY_COLUMNS[:8]  # the paper's four methods
 #: Figures 17 and 20 are bar charts; the paper's text states these of their values.
 PAPER_OPTIMIZATION = {
     "textbook": {
@@ -97,11 +98,11 @@ def split_markdown(results: dict) -> str:
     lines += [f"## Body detection AP (Table {table_b})", ""]
     rows = [[s] + [_fmt(ba[c]["per_subset"].get(s)) for c in cols] for s in subsets]
     rows.append(["**mAP**"] + [f"**{_fmt(ba[c]['map'])}**" for c in cols])
-    paper = dict(zip(BODY_COLUMNS, PAPER_BODY_AP[split]["mAP"]))
-    rows.append(["paper mAP"] + [f"{paper[c]:.2f}" for c in cols])
+    paper = dict(zip(PAPER_BODY_COLUMNS, PAPER_BODY_AP[split]["mAP"]))
+    rows.append(["paper mAP"] + [f"{paper[c]:.2f}" if c in paper else "-" for c in cols])
     lines += _table(["subset"] + cols, rows) + [""]
     lines += ["Paper, per subset:", ""]
-    lines += _table(["subset"] + list(BODY_COLUMNS),
+    lines += _table(["subset"] + list(PAPER_BODY_COLUMNS),
                     [[s] + [f"{v:.2f}" for v in vals] for s, vals in PAPER_BODY_AP[split].items()]) + [""]
     lines += [f"## Optimization (Figure {figure})", "",
               "Fractions pooled over the test images (top-N over the optimization runs; "

@@ -47,6 +47,12 @@ def test_pair_features_of_every_method():
     assert pair_features(np.zeros((1, 1)), np.ones((1, 1)), [1.0], "svm4").shape == (0, 4)
     with pytest.raises(LinknetError, match="unknown body detection method"):
         pair_features(t, d, conf, "svm3")
+    through = np.zeros((3, 3, 3), bool)
+    through[0, 2, 1] = through[2, 0, 1] = True  # the 0-2 path runs through joint 1
+    np.testing.assert_allclose(pair_features(t, d, conf, "svm6", through),
+                               [[.1, .95, -1, 2, 0, 0], [.9, .4, .5, 2, 1, -1], [.5, .7, -1, .5, 0, 0]])
+    with pytest.raises(ValueError, match="svm6 needs"):
+        pair_features(t, d, conf, "svm6")
 
 
 def test_unsupervised_scores_keep_a_straight_ink_bar_and_drop_blank_paper():
@@ -132,12 +138,15 @@ def test_svm4_learns_body_connections_and_round_trips_its_state():
     # The stashed detections train the other variants without running g1 again.
     svm2 = train_body_detector(images[train], labels[train], method="svm2",
                                detections=det.training["detections"], cache=cache)
+    svm6 = train_body_detector(images[train], labels[train], method="svm6",
+                               detections=det.training["detections"], cache=cache)
     tg = BodyDetector("tg")
     held_out = [label_detections(lb, seed=200 + k) for k, lb in enumerate(labels[test])]
     ap = {name: evaluate_bodies(d, images[test], labels[test], held_out, cache=cache)
-          for name, d in (("svm4", det), ("svm2", svm2), ("tg", tg))}
+          for name, d in (("svm4", det), ("svm2", svm2), ("tg", tg), ("svm6", svm6))}
     assert ap["svm4"]["ap"] > 0.7
     assert ap["svm4"]["ap"] >= ap["tg"]["ap"]
+    assert ap["svm6"]["ap"] > 0.7
     assert set(ap["svm4"]["ap_per_subset"]) == {"book0", "book1"}
 
     buf = io.BytesIO()

@@ -120,3 +120,29 @@ def test_tinted_paper_counts_as_white():
     np.testing.assert_allclose(d_tint, d, atol=1e-9)
     t_raw, _ = geodesic_features(0.85 * grey, cands, paper_white=False)
     assert np.triu(t_raw, 1).max() <= 0.85 + 1e-9 < np.triu(t, 1).max() + 1e-9
+
+
+def test_passed_joints_of_exact_mode_equal_the_reference():
+    grey, _, _, cands = draw_toy_linkage(0, 300, 225, false_joints=3)
+    _, _, ref = geodesic_features_reference(grey, cands, through_radius=6.0)
+    _, _, through = geodesic_features(grey, cands, scale=1, through=True, through_radius=6.0)
+    assert through.shape == (len(cands),) * 3
+    np.testing.assert_array_equal(through, ref)
+    np.testing.assert_array_equal(through, through.transpose(1, 0, 2))
+    k = np.arange(len(cands))
+    assert not through[k, :, k].any() and not through[:, k, k].any()  # never its own ends
+
+
+def test_a_path_through_a_shared_joint_passes_it():
+    """Bars A-B and B-C meeting at pin B: the cheap A-C path runs through B, A-B's passes nothing."""
+    grey = np.ones((120, 300))
+    grey[58:62, 20:280] = 0.0
+    joints = np.array([[30.0, 60.0], [150.0, 60.0], [270.0, 60.0], [150.0, 110.0]])
+    for scale in (1, None):
+        t, _, through = geodesic_features(grey, joints, scale=scale, through=True)
+        assert through[0, 2].tolist() == [False, True, False, False]
+        assert not through[0, 1].any() and not through[1, 2].any()
+        assert not through[0, 3].any() or through[0, 3, 1]  # the off-line joint is passed by none
+        assert not through[:, :, 3].any()
+    t2, d2 = geodesic_features(grey, joints)
+    np.testing.assert_array_equal(t2, t)  # asking for the passed joints changes nothing else
