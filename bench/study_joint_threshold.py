@@ -20,7 +20,7 @@ for th in (0.0, -0.5, -1.0):
         g = load_grey(s.image_path); t = scoring_truth(s.label)
         votes = det.votes(g); rows, cols, conf = det.peaks(votes, *g.shape, threshold=th)
         xy = torch.stack([cols, rows], 1).double().numpy() - 0.5
-        xy, c = filter_by_mask(xy, conf.double().numpy(), foreground_mask(g, fg.saturate, fg.dilate, fg.fill_holes))
+        xy, c = filter_by_mask(xy, conf.double().numpy(), foreground_mask(g, fg.saturate, fg.dilate, fg.fill_holes, fg.small_holes))
         m = match_joints(xy, c, t.linkage.joints, match_radius(800, 600), t.ignore_xy)
         tp += m.is_tp.sum(); n += len(t.linkage.joints); k += len(xy)
     print(split, th, f"recall {tp/n:.3f} detections/image {k/len(pick):.1f}")

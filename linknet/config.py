@@ -100,6 +100,7 @@ class ForegroundConfig:
     saturate: float = 0.01
     dilate: int = 7
     fill_holes: bool = False
+    small_holes: float = 0.02        # fill holes up to a disc of this fraction of the diagonal (pin rings)
 
 
 @dataclass(frozen=True)

@@ -6,6 +6,13 @@ at 800 x 600, scaled with the image diagonal, and label the connected regions; c
 edge pixels inside the middle 50 % of the image (the central box spanning the middle half of the
 width and of the height); (d) the region with the highest count is the foreground, its holes
 filled for sketches. Joint candidates outside the mask are dropped.
+
+Past the paper: the region's small holes (up to a disc of ``small_holes`` of the image diagonal
+in radius, 20 px at 800 x 600, the match radius) are always filled. A pin drawn as a ring has a
+white inside wider than the dilation, so without this its centre, where the joint is, falls in
+a hole of the foreground and the paper's rule drops a true joint (11 of the 268 true joints of
+the textbook test families, 18 of 150 on the real-world drawings; with the fill 0 and 7). Large
+holes, the inside of a linkage's loops, stay open.
 """
 
 from __future__ import annotations
@@ -15,7 +22,7 @@ import math
 import numpy as np
 from scipy import ndimage
 from skimage.filters import sobel
-from skimage.morphology import disk
+from skimage.morphology import disk, remove_small_holes
 
 REFERENCE_DIAGONAL = 1000.0  # 800 x 600, the size the paper's dilation radius is given for
 
@@ -52,8 +59,8 @@ def sobel_edges(grey: np.ndarray) -> np.ndarray:
     return squared > 4.0 * mean
 
 
-def foreground_mask(grey: np.ndarray, saturate: float = 0.01, dilate: int = 7, fill_holes: bool = False
-                    ) -> np.ndarray:
+def foreground_mask(grey: np.ndarray, saturate: float = 0.01, dilate: int = 7, fill_holes: bool = False,
+                    small_holes: float = 0.02) -> np.ndarray:
     """The foreground region of a drawing (section 5.1.2).
 
     Args:
@@ -61,6 +68,8 @@ def foreground_mask(grey: np.ndarray, saturate: float = 0.01, dilate: int = 7, f
         saturate: fraction of grey levels saturated at each end.
         dilate: dilation radius in px at 800 x 600 (the paper: 6-8); scaled with the diagonal.
         fill_holes: fill the holes of the region (the paper does so for sketches).
+        small_holes: fill holes up to the area of a disc of this fraction of the image diagonal
+            in radius (pin rings); 0 keeps the paper's rule.
 
     Returns:
         The mask; all False only for a blank image.
@@ -89,6 +98,9 @@ def foreground_mask(grey: np.ndarray, saturate: float = 0.01, dilate: int = 7, f
     mask = regions == int(np.argmax(votes))
     if fill_holes:
         mask = ndimage.binary_fill_holes(mask)
+    elif small_holes > 0:
+        r = small_holes * math.hypot(height, width)
+        mask = remove_small_holes(mask, max_size=int(math.pi * r * r))
     return mask
 
 

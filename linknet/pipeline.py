@@ -58,7 +58,8 @@ def detect_joints(detector, grey: np.ndarray, config: Config, use_context: bool 
     xy, conf = detector.detect(grey, use_context=use_context, threshold=config.joints.proposal_threshold)
     if config.joints.foreground:
         fg = config.foreground
-        mask = foreground_mask(grey, saturate=fg.saturate, dilate=fg.dilate, fill_holes=fg.fill_holes)
+        mask = foreground_mask(grey, saturate=fg.saturate, dilate=fg.dilate, fill_holes=fg.fill_holes,
+                               small_holes=fg.small_holes)
         xy, conf = filter_by_mask(xy, conf, mask)
     return xy, conf
 

@@ -68,3 +68,21 @@ def test_blank_image_gives_an_empty_mask():
     assert not foreground_mask(np.ones((60, 80), np.float32)).any()
     with pytest.raises(ValueError, match="grey"):
         foreground_mask(np.ones((4, 4, 3)))
+
+
+def test_small_holes_keep_the_centre_of_a_wide_pin_ring():
+    """A ring wider than the dilation leaves a hole at the joint: the paper's rule drops the true
+    joint, the small-hole fill keeps it; the loop's inside (a large hole) stays open."""
+    im = Image.new("L", (800, 600), 255)
+    d = ImageDraw.Draw(im)
+    joints = [(300, 240), (500, 220), (540, 380), (280, 400)]
+    for a, b in zip(joints, joints[1:] + joints[:1]):
+        d.line([a, b], fill=0, width=3)
+    for x, y in joints:
+        d.ellipse([x - 14, y - 14, x + 14, y + 14], fill=255, outline=0, width=2)
+    grey = np.asarray(im, np.float32) / 255
+    rows, cols = np.array(joints)[:, 1], np.array(joints)[:, 0]
+    assert not foreground_mask(grey, small_holes=0)[rows, cols].any()
+    mask = foreground_mask(grey)
+    assert mask[rows, cols].all()
+    assert not mask[310, 410]
