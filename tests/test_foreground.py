@@ -7,15 +7,16 @@ from PIL import Image, ImageDraw
 from linknet.foreground import filter_by_mask, foreground_mask, saturate_grey_levels, sobel_edges
 
 
-def figure(width=400, height=300, text=True):
-    """A linkage in the middle, text in a corner, and a ring-shaped sketchy outline."""
+def figure(width=400, height=300, text=True, joints=((150, 120), (250, 110), (270, 190), (140, 200)),
+           ring=6):
+    """A four-bar loop with pins drawn as rings of radius ``ring``, and text in a corner."""
     im = Image.new("L", (width, height), 255)
     d = ImageDraw.Draw(im)
-    joints = [(150, 120), (250, 110), (270, 190), (140, 200)]
+    joints = list(joints)
     for a, b in zip(joints, joints[1:] + joints[:1]):
         d.line([a, b], fill=0, width=3)
     for x, y in joints:
-        d.ellipse([x - 6, y - 6, x + 6, y + 6], fill=255, outline=0, width=2)
+        d.ellipse([x - ring, y - ring, x + ring, y + ring], fill=255, outline=0, width=2)
     if text:
         for k in range(5):
             d.rectangle([10 + 12 * k, 10, 18 + 12 * k, 22], outline=60)
@@ -73,15 +74,8 @@ def test_blank_image_gives_an_empty_mask():
 def test_small_holes_keep_the_centre_of_a_wide_pin_ring():
     """A ring wider than the dilation leaves a hole at the joint: the paper's rule drops the true
     joint, the small-hole fill keeps it; the loop's inside (a large hole) stays open."""
-    im = Image.new("L", (800, 600), 255)
-    d = ImageDraw.Draw(im)
-    joints = [(300, 240), (500, 220), (540, 380), (280, 400)]
-    for a, b in zip(joints, joints[1:] + joints[:1]):
-        d.line([a, b], fill=0, width=3)
-    for x, y in joints:
-        d.ellipse([x - 14, y - 14, x + 14, y + 14], fill=255, outline=0, width=2)
-    grey = np.asarray(im, np.float32) / 255
-    rows, cols = np.array(joints)[:, 1], np.array(joints)[:, 0]
+    grey, joints = figure(800, 600, False, ((300, 240), (500, 220), (540, 380), (280, 400)), ring=14)
+    rows, cols = joints[:, 1].astype(int), joints[:, 0].astype(int)
     assert not foreground_mask(grey, small_holes=0)[rows, cols].any()
     mask = foreground_mask(grey)
     assert mask[rows, cols].all()
