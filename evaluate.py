@@ -65,7 +65,7 @@ def main(argv=None) -> int:
         from linknet.evaluation import CONDITIONS, evaluate_split, parse_conditions
 
         conditions = parse_conditions(args.conditions) if args.conditions else parse_conditions(config.evaluate.conditions)
-        print(f"evaluate: {args.split} split, conditions {', '.join(map(str, conditions))} of Table 5 "
+        print(f"evaluate: {args.split} split, conditions {', '.join(map(str, conditions))} of Table 5 (9: ours) "
               f"({'; '.join(CONDITIONS[c].name for c in conditions)}), joint AP of 4 methods, body AP of 10 "
               f"combinations, {config.optimizer.runs} NSGA-II runs per image, "
               f"{'all' if not config.evaluate.max_images else f'the first {config.evaluate.max_images}'} "
