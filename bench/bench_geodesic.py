@@ -46,12 +46,15 @@ def _best(fn, repeats: int) -> float:
 def run(quick: bool = False) -> dict:
     grey, joints = figure()
     seconds = _best(lambda: geodesic_features(grey, joints), 1 if quick else 3)
+    # what the body detector computes: the same plus which joints each path passes (SVM6)
+    with_through = _best(lambda: geodesic_features(grey, joints, through=True), 1 if quick else 3)
     reference = _best(lambda: geodesic_features_reference(grey, joints), 1)
     t, d = geodesic_features(grey, joints)
     t_ref, d_ref = geodesic_features_reference(grey, joints)
     iu = np.triu_indices(len(joints), 1)
     return {"geodesic_20_joints": {
-        "seconds": seconds, "reference_seconds": reference, "joints": len(joints),
+        "seconds": seconds, "seconds_with_passed_joints": with_through,
+        "reference_seconds": reference, "joints": len(joints),
         "image": list(grey.shape[::-1]),
         "max_time_error": float(np.abs(t - t_ref)[iu].max()),
         "p90_distance_error": float(np.quantile(np.abs(d - d_ref)[iu], 0.9))}}
