@@ -10,7 +10,7 @@ joints:
 foreground:
   fill_holes: true   # section 5.1.2: filling holes helps on sketches
 bodies:
-  method: svm4
+  method: svm6   # ours: SVM4 plus the joint a pair's path passes (see README)
 optimizer:
   constraints: graph
 train:
