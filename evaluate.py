@@ -62,11 +62,11 @@ def main(argv=None) -> int:
         config = load_config(args.config or (default if default.is_file() else None))
         config = _with_eval(config, args, split=args.split)
         out = Path(args.out or f"runs/eval-{args.split}")
-        from linknet.evaluation import CONDITIONS, evaluate_split, parse_conditions
+        from linknet.evaluation import BODY_METHODS, CONDITIONS, evaluate_split, parse_conditions
 
         conditions = parse_conditions(args.conditions) if args.conditions else parse_conditions(config.evaluate.conditions)
-        print(f"evaluate: {args.split} split, conditions {', '.join(map(str, conditions))} of Table 5 (9: ours) "
-              f"({'; '.join(CONDITIONS[c].name for c in conditions)}), joint AP of 4 methods, body AP of 10 "
+        print(f"evaluate: {args.split} split, conditions {', '.join(map(str, conditions))} of Table 5 (9, 10: ours) "
+              f"({'; '.join(CONDITIONS[c].name for c in conditions)}), joint AP of 4 methods, body AP of {2 * len(BODY_METHODS)} "
               f"combinations, {config.optimizer.runs} NSGA-II runs per image, "
               f"{'all' if not config.evaluate.max_images else f'the first {config.evaluate.max_images}'} "
               f"images of each test subset, detectors trained on "

@@ -10,6 +10,11 @@ and, for SVM4, the two joint confidences. The four methods of Table 1:
   passes a third candidate joint and that joint's confidence (0 when it passes none). Two joints
   of neighbouring bodies are joined by a cheap, nearly straight ink path through the joint the
   bodies share, which SVM4 cannot tell from a body of its own;
+* ``svm7`` (ours): SVM6's features plus the mean ink along the pair's straight segment
+  (:func:`linknet.geodesic.segment_ink`), through a degree-2 polynomial map (the features, their
+  squares and their pairwise products) before the linear SVM: whether a long cheap path means
+  one body depends on how straight it is and whether it passes a joint, an interaction no
+  hyperplane in the raw features can draw;
 * ``dg``: unsupervised, ``|d_g| - dg_threshold`` (a nearly straight cheapest path: connected);
 * ``tg``: unsupervised, ``tg_threshold - |t_g|`` (a cheap path: connected; the paper's previous
   work).
@@ -37,18 +42,23 @@ import torch
 
 from linknet.candidates import Candidates
 from linknet.errors import LinknetError
-from linknet.geodesic import INTENSITY_FLOOR, geodesic_features
+from linknet.geodesic import INTENSITY_FLOOR, geodesic_features, segment_ink
 from linknet.joints import fit_linear_svm
 from linknet.metrics import (IGNORED, average_precision, match_edges, match_joints, match_radius,
                              mean_average_precision, scoring_truth)
 
-METHODS = ("svm4", "svm2", "dg", "tg", "svm6")
-SUPERVISED = ("svm4", "svm2", "svm6")
+METHODS = ("svm4", "svm2", "dg", "tg", "svm6", "svm7")
+SUPERVISED = ("svm4", "svm2", "svm6", "svm7")
+#: Methods whose SVM works on the degree-2 polynomial map of the standardised features.
+QUADRATIC = ("svm7",)
 FEATURE_NAMES = {"svm4": ("geodesic_time", "geodesic_distance", "min_joint_confidence",
                           "max_joint_confidence"),
                  "svm2": ("geodesic_time", "geodesic_distance"),
                  "svm6": ("geodesic_time", "geodesic_distance", "min_joint_confidence",
                           "max_joint_confidence", "passes_joint", "passed_joint_confidence"),
+                 "svm7": ("geodesic_time", "geodesic_distance", "min_joint_confidence",
+                          "max_joint_confidence", "passes_joint", "passed_joint_confidence",
+                          "segment_ink"),
                  "dg": ("geodesic_distance",),
                  "tg": ("geodesic_time",)}
 
@@ -63,6 +73,18 @@ def _check_method(method: str) -> None:
                            "bodies.method")
 
 
+def quadratic_map(z: torch.Tensor) -> torch.Tensor:
+    """``(N, F)`` -> ``(N, F + F (F + 1) / 2)``: the features, then ``z_a z_b`` for ``a <= b``."""
+    a, b = torch.triu_indices(z.shape[1], z.shape[1])
+    return torch.cat([z, z[:, a] * z[:, b]], dim=1)
+
+
+def svm_dimension(method: str) -> int:
+    """Length of the SVM's weight vector for ``method`` (its features, or their quadratic map)."""
+    f = len(FEATURE_NAMES[method])
+    return f + f * (f + 1) // 2 if method in QUADRATIC else f
+
+
 def all_pairs(num_joints: int) -> np.ndarray:
     """Every pair ``(i, j)``, ``i < j``, of ``num_joints`` joints in row-major order, ``(P, 2)``."""
     i, j = np.triu_indices(num_joints, 1)
@@ -70,7 +92,8 @@ def all_pairs(num_joints: int) -> np.ndarray:
 
 
 def pair_features(time: np.ndarray, distance: np.ndarray, joint_confidence: np.ndarray,
-                  method: str, through: np.ndarray | None = None) -> np.ndarray:
+                  method: str, through: np.ndarray | None = None,
+                  segment: np.ndarray | None = None) -> np.ndarray:
     """Body features of every pair of joints (the order of :func:`all_pairs`).
 
     Args:
@@ -78,13 +101,16 @@ def pair_features(time: np.ndarray, distance: np.ndarray, joint_confidence: np.n
             distance (:func:`linknet.geodesic.geodesic_features`).
         joint_confidence: ``(K,)`` the joint detector's confidences.
         method: ``svm4`` (t_g, d_g, min conf, max conf), ``svm2`` (t_g, d_g), ``dg`` (d_g),
-            ``tg`` (t_g) or ``svm6`` (SVM4's, passes a joint, the strongest passed joint's
-            confidence).
-        through: ``(K, K, K)`` which joints each pair's path passes (``svm6`` only; the third
-            output of ``geodesic_features(..., through=True)``).
+            ``tg`` (t_g), ``svm6`` (SVM4's, passes a joint, the strongest passed joint's
+            confidence) or ``svm7`` (SVM6's and the segment's ink).
+        through: ``(K, K, K)`` which joints each pair's path passes (``svm6``, ``svm7``; the
+            third output of ``geodesic_features(..., through=True)``).
+        segment: ``(K, K)`` mean cost along each pair's straight segment (``svm7``;
+            :func:`linknet.geodesic.segment_ink`).
 
     Returns:
-        ``(P, F)`` float64, ``P = K (K - 1) / 2``, ``F`` = 4, 2, 1, 1, 6.
+        ``(P, F)`` float64, ``P = K (K - 1) / 2``, ``F`` = 4, 2, 1, 1, 6, 7 (the raw features;
+        ``svm7``'s quadratic map is applied by :class:`BodyDetector`).
     """
     _check_method(method)
     conf = np.asarray(joint_confidence, np.float64).reshape(-1)
@@ -94,13 +120,17 @@ def pair_features(time: np.ndarray, distance: np.ndarray, joint_confidence: np.n
     i, j = all_pairs(k).T
     t, d = np.asarray(time, np.float64)[i, j], np.asarray(distance, np.float64)[i, j]
     svm4 = (t, d, np.minimum(conf[i], conf[j]), np.maximum(conf[i], conf[j]))
-    if method == "svm6":
+    if method in ("svm6", "svm7"):
         if through is None or np.shape(through) != (k, k, k):
-            raise ValueError(f"svm6 needs the ({k}, {k}, {k}) passed-joint array of geodesic_features")
+            raise ValueError(f"{method} needs the ({k}, {k}, {k}) passed-joint array of geodesic_features")
         passed = np.asarray(through, bool)[i, j]  # (P, K)
         any_passed = passed.any(axis=1)
         strongest = np.where(any_passed, np.where(passed, conf[None, :], -np.inf).max(axis=1), 0.0)
         columns = svm4 + (any_passed.astype(np.float64), strongest)
+        if method == "svm7":
+            if segment is None or np.shape(segment) != (k, k):
+                raise ValueError(f"svm7 needs the ({k}, {k}) segment ink of segment_ink")
+            columns += (np.asarray(segment, np.float64)[i, j],)
     else:
         columns = {"svm4": svm4, "svm2": (t, d), "dg": (d,), "tg": (t,)}[method]
     return np.stack(columns, 1) if k > 1 else np.zeros((0, len(columns)))
@@ -125,8 +155,9 @@ class BodyDetector:
     """The body detector g2: scores every pair of candidate joints.
 
     Args:
-        method: ``svm4``, ``svm2``, ``dg`` or ``tg``.
-        weight: ``(F,)`` hyperplane normal in standardised feature space (SVMs only).
+        method: one of :data:`METHODS`.
+        weight: hyperplane normal in standardised feature space (SVMs only), ``(F,)``, or for
+            the :data:`QUADRATIC` methods in the space of :func:`quadratic_map`.
         bias: the hyperplane offset (SVMs only).
         mean, std: ``(F,)`` the feature standardisation learned on the training pairs.
         dg_threshold, tg_threshold: the fixed thresholds of the unsupervised scores.
@@ -140,9 +171,9 @@ class BodyDetector:
     def __init__(self, method: str = "svm4", weight=None, bias=0.0, mean=None, std=None,
                  dg_threshold: float = 0.95, tg_threshold: float = 0.25, geodesic: dict | None = None):
         _check_method(method)
-        f = len(FEATURE_NAMES[method])
+        f, n = len(FEATURE_NAMES[method]), svm_dimension(method)
         self.method = method
-        self.weight = torch.as_tensor(np.zeros(f) if weight is None else weight, dtype=torch.float64).reshape(f)
+        self.weight = torch.as_tensor(np.zeros(n) if weight is None else weight, dtype=torch.float64).reshape(n)
         self.bias = torch.as_tensor(bias, dtype=torch.float64).reshape(())
         self.mean = torch.as_tensor(np.zeros(f) if mean is None else mean, dtype=torch.float64).reshape(f)
         self.std = torch.as_tensor(np.ones(f) if std is None else std, dtype=torch.float64).reshape(f)
@@ -154,7 +185,7 @@ class BodyDetector:
 
     def confidence(self, features: np.ndarray) -> np.ndarray:
         """Signed confidence of pairs from their features ``(P, F)`` -> ``(P,)`` (> 0: keep)."""
-        x = torch.as_tensor(np.asarray(features, np.float64)).reshape(-1, len(self.weight))
+        x = torch.as_tensor(np.asarray(features, np.float64)).reshape(-1, len(self.mean))
         if self.method == "dg":
             return (x[:, 0] - self.dg_threshold).numpy()
         if self.method == "tg":
@@ -163,6 +194,8 @@ class BodyDetector:
         if float(norm) == 0:
             raise ValueError(f"this {self.method} body detector is untrained (zero weights)")
         z = (x - self.mean) / self.std
+        if self.method in QUADRATIC:
+            z = quadratic_map(z)
         return ((z @ self.weight + self.bias) / norm).numpy()
 
     def score_pairs(self, grey: np.ndarray, joints: np.ndarray, joint_confidence: np.ndarray,
@@ -188,7 +221,12 @@ class BodyDetector:
         if features is None:
             features = geodesic_features(grey, joints, through=True, **self.geodesic)
         time, distance, through = features
-        return all_pairs(len(joints)), self.confidence(pair_features(time, distance, conf, self.method, through))
+        segment = None
+        if self.method == "svm7":
+            options = {k: v for k, v in self.geodesic.items() if k in ("intensity_floor", "paper_white")}
+            segment = segment_ink(grey, joints, **options)
+        return all_pairs(len(joints)), self.confidence(pair_features(time, distance, conf, self.method,
+                                                                     through, segment))
 
     def score(self, grey: np.ndarray, joints: np.ndarray, joint_confidence: np.ndarray,
               features: tuple[np.ndarray, np.ndarray] | None = None) -> Candidates:
@@ -309,6 +347,7 @@ class PairSamples:
     time: list[np.ndarray]          # (K, K) each
     distance: list[np.ndarray]      # (K, K) each
     through: list[np.ndarray]       # (K, K, K) each
+    segment: list[np.ndarray]       # (K, K) each
     joints: list[np.ndarray]        # (K, 2) each
     joint_confidence: list[np.ndarray]  # (K,) each
     is_true: list[np.ndarray]       # (P,) each
@@ -316,8 +355,8 @@ class PairSamples:
 
     def features(self, method: str) -> tuple[np.ndarray, np.ndarray]:
         """Stacked features ``(N, F)`` and labels ``(N,)`` in {-1, +1} of the scored pairs."""
-        xs = [pair_features(t, d, c, method, p)[s] for t, d, p, c, s in
-              zip(self.time, self.distance, self.through, self.joint_confidence, self.scored)]
+        xs = [pair_features(t, d, c, method, p, g)[s] for t, d, p, g, c, s in
+              zip(self.time, self.distance, self.through, self.segment, self.joint_confidence, self.scored)]
         ys = [np.where(y[s], 1.0, -1.0) for y, s in zip(self.is_true, self.scored)]
         f = len(FEATURE_NAMES[method])
         return (np.concatenate(xs) if xs else np.zeros((0, f))), (np.concatenate(ys) if ys else np.zeros(0))
@@ -327,16 +366,19 @@ def pair_samples(images: list[np.ndarray], labels: list, detections: list, geode
                  cache: dict | None = None, match_fraction: float = 0.02, progress: bool = False) -> PairSamples:
     """Geodesic features and truth of every pair of the given detections, image by image."""
     geodesic = dict(geodesic or {})
-    out = PairSamples([], [], [], [], [], [], [])
+    out = PairSamples([], [], [], [], [], [], [], [])
+    ink = {k: v for k, v in geodesic.items() if k in ("intensity_floor", "paper_white")}
     items = zip(images, labels, detections)
     if progress:
         from tqdm import tqdm
         items = tqdm(items, total=len(images), desc="geodesic features", unit="image")
     for grey, label, (xy, conf) in items:
         time, distance, through = cached_geodesic_features(grey, xy, geodesic, cache)
+        segment = segment_ink(grey, xy, **ink)
         is_true, scored = pair_truth(all_pairs(len(xy)), xy, conf, label, match_fraction)
-        for lst, v in zip((out.time, out.distance, out.through, out.joints, out.joint_confidence,
-                           out.is_true, out.scored), (time, distance, through, xy, conf, is_true, scored)):
+        for lst, v in zip((out.time, out.distance, out.through, out.segment, out.joints,
+                           out.joint_confidence, out.is_true, out.scored),
+                          (time, distance, through, segment, xy, conf, is_true, scored)):
             lst.append(v)
     return out
 
@@ -366,6 +408,8 @@ def fit_body_detector(samples: PairSamples, method: str, svm_c: float = 1.0, bal
     mean, std = x.mean(axis=0), x.std(axis=0)
     std = np.where(std > 1e-12, std, 1.0)
     z = (x - mean) / std
+    if method in QUADRATIC:
+        z = quadratic_map(torch.from_numpy(z)).numpy()
     if balanced:
         repeat = max(int(round((y < 0).sum() / (y > 0).sum())), 1)
         z = np.concatenate([z] + [z[y > 0]] * (repeat - 1))

@@ -105,10 +105,11 @@ class ForegroundConfig:
 
 @dataclass(frozen=True)
 class BodyConfig:
-    """Body detector g2 (section 5.2): svm4, svm2, the unsupervised dg / tg scores, or svm6 (ours:
-    svm4 plus the joint the pair's path passes, see linknet.bodies)."""
+    """Body detector g2 (section 5.2): svm4, svm2, the unsupervised dg / tg scores, or ours: svm6
+    (svm4 plus the joint the pair's path passes) and svm7 (svm6 plus the straight segment's ink,
+    on a quadratic feature map); see linknet.bodies."""
 
-    method: Literal["svm4", "svm2", "dg", "tg", "svm6"] = "svm4"
+    method: Literal["svm4", "svm2", "dg", "tg", "svm6", "svm7"] = "svm4"
     folds: int = 5
     svm_c: float = 1.0
     balanced: bool = True            # weigh true and false connections equally in the SVM loss
@@ -153,7 +154,7 @@ class TrainConfig:
 class EvalConfig:
     """Evaluation protocol (section 6): conditions of Table 5, matching radius."""
 
-    conditions: tuple[int, ...] = (1, 5, 9)  # NAIVE vs GRAPH-THEORETIC at SVM+FG / SVM4; ours
+    conditions: tuple[int, ...] = (1, 5, 9, 10)  # NAIVE vs GRAPH-THEORETIC at SVM+FG / SVM4; ours
     match_radius: float = 0.02  # fraction of the image diagonal
     max_images: int = 0         # per test subset; 0: every image
     # training images per held-out subset (drawn at random from the other subsets); 0: all.

@@ -46,20 +46,21 @@ from linknet.metrics import (
 
 #: Joint detection methods of Tables 3 and 6.
 JOINT_METHODS = ("SVM", "CSVM", "SVM+FG", "CSVM+FG")
-#: Body detection methods of Tables 4 and 7 (each with SVM+FG and CSVM+FG joints), and ours,
-#: SVM6 (SVM4's features plus the joint a pair's path passes, see linknet.bodies).
-BODY_METHODS = ("SVM4", "SVM2", "|d_g|", "|t_g|", "SVM6")
-BODY_CODES = {"SVM4": "svm4", "SVM2": "svm2", "|d_g|": "dg", "|t_g|": "tg", "SVM6": "svm6"}
+#: Body detection methods of Tables 4 and 7 (each with SVM+FG and CSVM+FG joints), and ours:
+#: SVM6 (SVM4's features plus the joint a pair's path passes) and SVM7 (SVM6's plus the straight
+#: segment's ink, on a quadratic feature map), see linknet.bodies.
+BODY_METHODS = ("SVM4", "SVM2", "|d_g|", "|t_g|", "SVM6", "SVM7")
+BODY_CODES = {"SVM4": "svm4", "SVM2": "svm2", "|d_g|": "dg", "|t_g|": "tg", "SVM6": "svm6", "SVM7": "svm7"}
 TOP_N = (1, 5)
 
 
 @dataclass(frozen=True)
 class Condition:
-    """One experimental condition of Table 5 (ids 1-8), or ours (9: the shipped models' stages)."""
+    """One experimental condition of Table 5 (ids 1-8), or ours (9: CSVM+FG / SVM6, 10: CSVM+FG / SVM7)."""
 
     id: int
     joints: str       # "SVM+FG" or "CSVM+FG"
-    bodies: str       # "SVM4", "SVM2" or "SVM6"
+    bodies: str       # "SVM4", "SVM2", "SVM6" or "SVM7"
     constraints: str  # "naive" or "graph"
 
     @property
@@ -73,7 +74,7 @@ CONDITIONS = {
         Condition(3, "SVM+FG", "SVM2", "naive"), Condition(4, "CSVM+FG", "SVM2", "naive"),
         Condition(5, "SVM+FG", "SVM4", "graph"), Condition(6, "CSVM+FG", "SVM4", "graph"),
         Condition(7, "SVM+FG", "SVM2", "graph"), Condition(8, "CSVM+FG", "SVM2", "graph"),
-        Condition(9, "CSVM+FG", "SVM6", "graph"))
+        Condition(9, "CSVM+FG", "SVM6", "graph"), Condition(10, "CSVM+FG", "SVM7", "graph"))
 }
 
 
@@ -85,13 +86,13 @@ def parse_conditions(text: str | Iterable[int]) -> tuple[int, ...]:
         try:
             ids = [int(p) for p in text.replace(" ", "").split(",") if p]
         except ValueError:
-            raise LinknetError(f"conditions must be 'all' or ids 1-9 separated by commas, got {text!r}",
+            raise LinknetError(f"conditions must be 'all' or ids 1-10 separated by commas, got {text!r}",
                                "--conditions") from None
     else:
         ids = [int(i) for i in text]
     bad = [i for i in ids if i not in CONDITIONS]
     if bad or not ids:
-        raise LinknetError(f"conditions must be ids 1-8 of Table 5 or 9 (ours), got {text!r}", "--conditions")
+        raise LinknetError(f"conditions must be ids 1-8 of Table 5 or 9-10 (ours), got {text!r}", "--conditions")
     return tuple(sorted(set(ids)))
 
 

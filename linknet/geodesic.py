@@ -251,6 +251,46 @@ def geodesic_features(grey: np.ndarray, joints: np.ndarray, *, scale: int | None
     return (t_out, d_out, through_out) if through else (t_out, d_out)
 
 
+def segment_ink(grey: np.ndarray, joints: np.ndarray, *, end_radius: float | None = None,
+                samples: int = 64, footprint: int = 3, intensity_floor: float = INTENSITY_FLOOR,
+                paper_white: bool = True) -> np.ndarray:
+    """Mean cost along the straight segment between every pair of joints (ours, for ``svm7``).
+
+    The geodesic features follow the cheapest path wherever it wanders; this one looks only at
+    the straight line, where a binary link's bar is drawn: a pair joined by a detour (two bars
+    crossing, a dashed reference line, a frame symbol) crosses paper on its straight line.
+
+    The cost image is :func:`geodesic_features`' (paper-normalised, floored), min-filtered over a
+    ``footprint`` square so that a one-pixel offset of a joint off a thin line still reads ink.
+    ``samples`` points are taken evenly on the segment, leaving out ``end_radius`` at each end
+    (default 1 % of the image diagonal, the pin markers); a segment shorter than twice that is
+    sampled whole.
+
+    Returns:
+        ``(K, K)`` symmetric, in ``[intensity_floor, 1]``: near the floor for a segment drawn in
+        ink, 1 for one across blank paper; 0 on the diagonal.
+    """
+    from scipy import ndimage
+
+    cost = ndimage.minimum_filter(_cost_image(grey, intensity_floor, paper_white), size=int(footprint))
+    xy = np.asarray(joints, np.float64).reshape(-1, 2)
+    k = len(xy)
+    out = np.zeros((k, k))
+    if k < 2:
+        return out
+    radius = 0.01 * math.hypot(*cost.shape) if end_radius is None else float(end_radius)
+    i, j = np.triu_indices(k, 1)
+    a, b = xy[i], xy[j]
+    length = np.linalg.norm(b - a, axis=1)
+    margin = np.where(length > 2 * radius, radius / np.maximum(length, 1e-9), 0.0)  # (P,)
+    s = np.linspace(0.0, 1.0, int(samples))[None, :]
+    s = margin[:, None] + s * (1.0 - 2.0 * margin[:, None])  # (P, S)
+    pts = a[:, None, :] + s[..., None] * (b - a)[:, None, :]
+    values = ndimage.map_coordinates(cost, [pts[..., 1].ravel(), pts[..., 0].ravel()], order=1, mode="nearest")
+    out[i, j] = out[j, i] = values.reshape(len(i), -1).mean(axis=1)
+    return out
+
+
 def _bands(euclid: np.ndarray, near_radius: float, scale: int) -> list[tuple[int, np.ndarray]]:
     """Grid cell size and ``(K, K)`` pair mask of each distance band.
 

@@ -80,9 +80,11 @@ def split_markdown(results: dict) -> str:
     figure = "17" if split == "textbook" else "20"
     lines = [f"# linknet evaluation: {split} split", "",
              f"{results['images']} test images in subsets {', '.join(subsets)}; conditions "
-             f"{', '.join(map(str, results['conditions']))} of Table 5 (9 is ours: CSVM+FG joints, SVM6 "
-             "bodies). SVM6 is ours too: SVM4's features plus whether the pair's cheapest path passes "
-             "a third joint, and that joint's confidence. " + _radius_line(results), "",
+             f"{', '.join(map(str, results['conditions']))} of Table 5 (9 and 10 are ours: CSVM+FG joints, SVM6 "
+             "and SVM7 bodies). SVM6 and SVM7 are ours too: SVM6 is SVM4's features plus whether the "
+             "pair's cheapest path passes a third joint, and that joint's confidence; SVM7 adds the "
+             "mean ink along the pair's straight segment and learns on the quadratic map of the "
+             "seven features. " + _radius_line(results), "",
              "Each test subset is held out: its detectors are trained on every other subset only "
              "(section 6.2). The paper's subsets are other images (private datasets), so only "
              "the mAP rows and the trends are comparable.", ""]

@@ -5,8 +5,8 @@ import pytest
 import torch
 
 from linknet.bodies import (BodyDetector, all_pairs, evaluate_bodies, filter_unused_joints,
-                            pair_features, pair_samples, pair_truth, stacked_joint_detections,
-                            train_body_detector)
+                            pair_features, pair_samples, pair_truth, quadratic_map,
+                            stacked_joint_detections, svm_dimension, train_body_detector)
 from linknet.candidates import Candidates
 from linknet.errors import LinknetError
 from linknet.labels import Label
@@ -53,6 +53,18 @@ def test_pair_features_of_every_method():
                                [[.1, .95, -1, 2, 0, 0], [.9, .4, .5, 2, 1, -1], [.5, .7, -1, .5, 0, 0]])
     with pytest.raises(ValueError, match="svm6 needs"):
         pair_features(t, d, conf, "svm6")
+    segment = np.array([[0, .02, 1], [.02, 0, .3], [1, .3, 0]])
+    np.testing.assert_allclose(pair_features(t, d, conf, "svm7", through, segment)[:, 6], [.02, 1, .3])
+    np.testing.assert_allclose(pair_features(t, d, conf, "svm7", through, segment)[:, :6],
+                               pair_features(t, d, conf, "svm6", through))
+    with pytest.raises(ValueError, match="svm7 needs the \\(3, 3\\) segment"):
+        pair_features(t, d, conf, "svm7", through)
+
+
+def test_quadratic_map_holds_the_features_then_every_product_once():
+    z = torch.tensor([[1.0, 2.0, 3.0]])
+    np.testing.assert_allclose(quadratic_map(z).numpy(), [[1, 2, 3, 1, 2, 3, 4, 6, 9]])
+    assert svm_dimension("svm7") == 7 + 28 and svm_dimension("svm6") == 6
 
 
 def test_unsupervised_scores_keep_a_straight_ink_bar_and_drop_blank_paper():
@@ -140,24 +152,28 @@ def test_svm4_learns_body_connections_and_round_trips_its_state():
                                detections=det.training["detections"], cache=cache)
     svm6 = train_body_detector(images[train], labels[train], method="svm6",
                                detections=det.training["detections"], cache=cache)
+    svm7 = train_body_detector(images[train], labels[train], method="svm7",
+                               detections=det.training["detections"], cache=cache)
+    assert svm7.weight.shape == (35,) and svm7.mean.shape == (7,)
     tg = BodyDetector("tg")
     held_out = [label_detections(lb, seed=200 + k) for k, lb in enumerate(labels[test])]
     ap = {name: evaluate_bodies(d, images[test], labels[test], held_out, cache=cache)
-          for name, d in (("svm4", det), ("svm2", svm2), ("tg", tg), ("svm6", svm6))}
+          for name, d in (("svm4", det), ("svm2", svm2), ("tg", tg), ("svm6", svm6), ("svm7", svm7))}
     assert ap["svm4"]["ap"] > 0.7
     assert ap["svm4"]["ap"] >= ap["tg"]["ap"]
-    assert ap["svm6"]["ap"] > 0.7
+    assert ap["svm6"]["ap"] > 0.7 and ap["svm7"]["ap"] > 0.7
     assert set(ap["svm4"]["ap_per_subset"]) == {"book0", "book1"}
 
-    buf = io.BytesIO()
-    torch.save(det.to_state(), buf)
-    buf.seek(0)
-    again = BodyDetector.from_state(torch.load(buf, weights_only=True))
-    xy, conf = held_out[0]
-    a, b = det.score(images[6], xy, conf), again.score(images[6], xy, conf)
-    np.testing.assert_array_equal(a.edges, b.edges)
-    np.testing.assert_allclose(a.edge_confidence, b.edge_confidence)
-    assert np.all(a.edge_confidence > 0)
+    for trained in (det, svm7):
+        buf = io.BytesIO()
+        torch.save(trained.to_state(), buf)
+        buf.seek(0)
+        again = BodyDetector.from_state(torch.load(buf, weights_only=True))
+        xy, conf = held_out[0]
+        a, b = trained.score(images[6], xy, conf), again.score(images[6], xy, conf)
+        np.testing.assert_array_equal(a.edges, b.edges)
+        np.testing.assert_allclose(a.edge_confidence, b.edge_confidence)
+        assert np.all(a.edge_confidence > 0)
 
 
 def test_body_ap_of_a_known_case():

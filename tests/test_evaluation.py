@@ -99,10 +99,11 @@ def _load(path):
 def test_parse_conditions():
     assert parse_conditions("5") == (5,)
     assert parse_conditions("1, 5") == (1, 5)
-    assert parse_conditions("all") == tuple(range(1, 10))
+    assert parse_conditions("all") == tuple(range(1, 11))
     assert CONDITIONS[5].name == "SVM+FG / SVM4 / GRAPH-THEORETIC"
     assert CONDITIONS[9].name == "CSVM+FG / SVM6 / GRAPH-THEORETIC"
-    for bad in ("10", "0", "x", ""):
+    assert CONDITIONS[10].name == "CSVM+FG / SVM7 / GRAPH-THEORETIC"
+    for bad in ("11", "0", "x", ""):
         with pytest.raises(LinknetError):
             parse_conditions(bad)
 
@@ -263,7 +264,7 @@ def test_evaluate_script_arguments():
 
     config = script._with_eval(Config(), args, split="sketch")
     assert config.data.split == "sketch" and config.evaluate.train_images == 0
-    assert parse_conditions(args.conditions) == tuple(range(1, 10))
+    assert parse_conditions(args.conditions) == tuple(range(1, 11))
     args = script.parse_args(["--data", "d", "--out", "o", "--ground-ground-edges", "optional"])
     assert script._with_eval(Config(), args).evaluate.ground_ground_edges == "optional"
     with pytest.raises(SystemExit):

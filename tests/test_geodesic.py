@@ -5,7 +5,7 @@ import pytest
 from PIL import Image, ImageDraw
 
 from linknet.geodesic import (INTENSITY_FLOOR, geodesic_features, geodesic_features_reference,
-                              octile_distance)
+                              octile_distance, segment_ink)
 
 
 def draw_toy_linkage(seed: int, width: int = 400, height: int = 300, false_joints: int = 4):
@@ -146,3 +146,23 @@ def test_a_path_through_a_shared_joint_passes_it():
         assert not through[:, :, 3].any()
     t2, d2 = geodesic_features(grey, joints)
     np.testing.assert_array_equal(t2, t)  # asking for the passed joints changes nothing else
+
+
+def test_segment_ink_reads_the_straight_line_not_the_cheapest_path():
+    """A-B joined by a straight bar; A-C only by a bent ink path (cheap geodesic, blank segment)."""
+    grey = np.ones((200, 300))
+    grey[49:52, 20:281] = 0.0           # bar A-B along y = 50
+    grey[50:151, 279:282] = 0.0         # then down to C: A-C is cheap but bent
+    joints = np.array([[20.0, 50.0], [280.0, 50.0], [280.0, 150.0], [150.0, 51.0]])
+    ink = segment_ink(grey, joints)
+    assert ink[0, 1] == pytest.approx(INTENSITY_FLOOR) and ink[1, 2] == pytest.approx(INTENSITY_FLOOR)
+    assert ink[0, 2] > 0.8               # the straight A-C line crosses paper
+    assert ink[0, 3] == pytest.approx(INTENSITY_FLOOR)  # one pixel off the line still reads ink
+    np.testing.assert_array_equal(ink, ink.T)
+    assert np.all(np.diag(ink) == 0)
+    t, _ = geodesic_features(grey, joints)
+    assert t[0, 2] < 0.2                 # what the geodesic time alone would call connected
+    assert segment_ink(grey, joints[:1]).shape == (1, 1)
+    # A pair closer than the two ends' radii is sampled whole.
+    close = segment_ink(grey, np.array([[100.0, 50.0], [104.0, 50.0]]))
+    assert close[0, 1] == pytest.approx(INTENSITY_FLOOR)
