@@ -198,15 +198,22 @@ def optimization_chart(results: dict, path: Path) -> Path:
 
 
 def pr_chart(curves: dict[str, tuple[np.ndarray, np.ndarray, float | None]], title: str, path: Path) -> Path:
-    """PR curves ``{name: (precision, recall, ap)}`` in one PNG."""
+    """PR curves ``{name: (precision, recall, ap)}`` in one PNG.
+
+    As the paper's Figures 16 and 19: a body method's two curves share a colour, solid with
+    SVM+FG joints and dashed with CSVM+FG ones.
+    """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(5.5, 4.5))
+    methods = list(dict.fromkeys(name.split(" ", 1)[-1] for name in curves))
+    colours = plt.get_cmap("tab10").colors
     for name, (p, r, ap) in curves.items():
         style = "--" if name.startswith("CSVM") and " " in name else "-"
-        ax.plot(r, p, style, label=f"{name} (AP {_fmt(ap)})")
+        colour = colours[methods.index(name.split(" ", 1)[-1]) % len(colours)]
+        ax.plot(r, p, style, color=colour, label=f"{name} (AP {_fmt(ap)})")
     ax.set_xlim(0, 1.0)
     ax.set_ylim(0, 1.05)
     ax.set_xlabel("recall")
