@@ -251,20 +251,22 @@ def geodesic_features(grey: np.ndarray, joints: np.ndarray, *, scale: int | None
     return (t_out, d_out, through_out) if through else (t_out, d_out)
 
 
-def segment_ink(grey: np.ndarray, joints: np.ndarray, *, end_radius: float | None = None,
-                samples: int = 64, footprint: int = 3, intensity_floor: float = INTENSITY_FLOOR,
+def segment_ink(grey: np.ndarray, joints: np.ndarray, *, radius: float | None = None,
+                samples: int = 64, intensity_floor: float = INTENSITY_FLOOR,
                 paper_white: bool = True) -> np.ndarray:
-    """Mean cost along the straight segment between every pair of joints (ours, for ``svm7``).
+    """Mean darkest cost near the straight segment between every pair of joints (ours, ``svm7``).
 
     The geodesic features follow the cheapest path wherever it wanders; this one looks only at
-    the straight line, where a binary link's bar is drawn: a pair joined by a detour (two bars
-    crossing, a dashed reference line, a frame symbol) crosses paper on its straight line.
+    a corridor along the straight line, where a binary link's bar is drawn: a pair joined by a
+    detour (two bars crossing, a dashed reference line, a frame symbol) crosses paper there.
 
-    The cost image is :func:`geodesic_features`' (paper-normalised, floored), min-filtered over a
-    ``footprint`` square so that a one-pixel offset of a joint off a thin line still reads ink.
-    ``samples`` points are taken evenly on the segment, leaving out ``end_radius`` at each end
-    (default 1 % of the image diagonal, the pin markers); a segment shorter than twice that is
-    sampled whole.
+    The cost image is :func:`geodesic_features`' (paper-normalised, floored), min-filtered over
+    a square of half-width ``radius`` (default 1 % of the image diagonal, 10 px at 800 x 600):
+    a sample reads ink when ink lies within ``radius`` of it, so a thin line, a filled bar and
+    the two outlines of a hollow capsule bar all count, and so does a joint a few pixels off
+    its line. ``samples`` points are taken evenly on the segment, leaving out ``radius`` at each
+    end (the pin markers); a segment shorter than twice that is sampled whole. (On the training
+    families, leave-one-subset-out pair AP of ``svm7``: half-width 1 px 0.75, 10 px 0.78.)
 
     Returns:
         ``(K, K)`` symmetric, in ``[intensity_floor, 1]``: near the floor for a segment drawn in
@@ -272,13 +274,14 @@ def segment_ink(grey: np.ndarray, joints: np.ndarray, *, end_radius: float | Non
     """
     from scipy import ndimage
 
-    cost = ndimage.minimum_filter(_cost_image(grey, intensity_floor, paper_white), size=int(footprint))
+    cost = _cost_image(grey, intensity_floor, paper_white)
+    radius = 0.01 * math.hypot(*cost.shape) if radius is None else float(radius)
+    cost = ndimage.minimum_filter(cost, size=2 * int(round(radius)) + 1)
     xy = np.asarray(joints, np.float64).reshape(-1, 2)
     k = len(xy)
     out = np.zeros((k, k))
     if k < 2:
         return out
-    radius = 0.01 * math.hypot(*cost.shape) if end_radius is None else float(end_radius)
     i, j = np.triu_indices(k, 1)
     a, b = xy[i], xy[j]
     length = np.linalg.norm(b - a, axis=1)

@@ -163,6 +163,12 @@ def test_segment_ink_reads_the_straight_line_not_the_cheapest_path():
     t, _ = geodesic_features(grey, joints)
     assert t[0, 2] < 0.2                 # what the geodesic time alone would call connected
     assert segment_ink(grey, joints[:1]).shape == (1, 1)
+    # A hollow capsule bar (two outlines 14 px apart, white inside) is drawn ink along its axis.
+    capsule = np.ones((200, 300))
+    capsule[93:95, 40:261] = capsule[107:109, 40:261] = 0.0
+    hollow = segment_ink(capsule, np.array([[40.0, 100.0], [260.0, 100.0]]), radius=8)
+    assert hollow[0, 1] == pytest.approx(INTENSITY_FLOOR)
+    assert segment_ink(capsule, np.array([[40.0, 100.0], [260.0, 100.0]]), radius=1)[0, 1] == pytest.approx(1.0)
     # A pair closer than the two ends' radii is sampled whole.
     close = segment_ink(grey, np.array([[100.0, 50.0], [104.0, 50.0]]))
     assert close[0, 1] == pytest.approx(INTENSITY_FLOOR)
