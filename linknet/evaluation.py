@@ -248,6 +248,20 @@ def cached_json(path: Path, compute: Callable[[], dict], valid: Callable[[dict],
     return data
 
 
+def accumulate_seconds(path: Path, seconds: dict, replace: Iterable[str] = ()) -> dict:
+    """Add this run's ``seconds`` to what earlier runs of the same folder stored in ``path``.
+
+    Keys in ``replace`` overwrite the stored value instead. The sum is written atomically and
+    returned, so a resumed evaluation reports the whole cost of its results, not the seconds it
+    took to read its cached images back.
+    """
+    spent = read_json(path) if path.is_file() else {}
+    for key, value in seconds.items():
+        spent[key] = float(value) if key in replace else float(spent.get(key, 0.0)) + float(value)
+    atomic_write_json(path, spent)
+    return spent
+
+
 def check_cache_key(out: Path, key: dict) -> None:
     """Tie ``out/cache`` to what its results depend on (``key``, JSON-able).
 
@@ -580,8 +594,14 @@ def evaluate_split(split: str, config: Config, out: str | Path, conditions: Iter
         if not test:
             raise LinknetError(f"test subset {subset!r} has no images", split)
         t0 = time.perf_counter()
-        detectors = _cached_detectors(out / "cache" / subset / "detectors.pt", train, config, progress, log, subset)
-        timings[subset] = {"training": time.perf_counter() - t0, "train_images": len(train), "test_images": len(test)}
+        detectors_path = out / "cache" / subset / "detectors.pt"
+        seconds_path = out / "cache" / subset / "seconds.json"
+        trained = not detectors_path.is_file()
+        detectors = _cached_detectors(detectors_path, train, config, progress, log, subset)
+        elapsed = time.perf_counter() - t0
+        spent = accumulate_seconds(seconds_path, {"training": elapsed} if trained else {}, replace=("training",))
+        timings[subset] = {"training": spent.get("training", elapsed), "train_images": len(train),
+                           "test_images": len(test)}
         model = Model(config, detectors.joints, None)
         t0 = time.perf_counter()
         items = list(enumerate(test))
@@ -617,7 +637,8 @@ def evaluate_split(split: str, config: Config, out: str | Path, conditions: Iter
 
                 rec["conditions"][str(cid)] = cached_json(folder / f"{sample.name}.c{cid}.json", compute)
             records.append(rec)
-        timings[subset]["evaluation"] = time.perf_counter() - t0
+        spent = accumulate_seconds(seconds_path, {"evaluation": time.perf_counter() - t0})
+        timings[subset]["evaluation"] = spent["evaluation"]
     return split_results(split, records, conditions, config.evaluate.match_radius, timings), records
 
 

@@ -9,8 +9,8 @@ import pytest
 from linknet.candidates import Candidates, Solution
 from linknet.errors import LinknetError
 from linknet.evaluation import (
-    CONDITIONS, RESULT_KEYS, evaluate_dataset, evaluate_image, optimization_summary, parse_conditions,
-    split_results,
+    CONDITIONS, RESULT_KEYS, accumulate_seconds, evaluate_dataset, evaluate_image, optimization_summary,
+    parse_conditions, split_results,
 )
 from linknet.fileio import save_image
 from linknet.labels import Label, Sample, load_dataset, write_label
@@ -297,3 +297,14 @@ def test_cache_key_guards_against_mixed_settings(tmp_path):
     check_cache_key(tmp_path, {"ground_ground_edges": "keep", "seed": 0})  # same settings: resume
     with pytest.raises(LinknetError, match="ground_ground_edges"):
         check_cache_key(tmp_path, {"ground_ground_edges": "optional", "seed": 0})
+
+
+def test_accumulate_seconds_adds_the_runs_of_one_folder(tmp_path):
+    path = tmp_path / "cache" / "book" / "seconds.json"
+    path.parent.mkdir(parents=True)
+    assert accumulate_seconds(path, {"training": 90.0, "evaluation": 30.0}) == {"training": 90.0, "evaluation": 30.0}
+    # A resumed run: the detectors are read back (no training), the rest of the images evaluated.
+    assert accumulate_seconds(path, {"evaluation": 12.5}) == {"training": 90.0, "evaluation": 42.5}
+    # Detectors trained again replace the old training time.
+    assert accumulate_seconds(path, {"training": 80.0}, replace=("training",))["training"] == 80.0
+    assert json.loads(path.read_text()) == {"training": 80.0, "evaluation": 42.5}
