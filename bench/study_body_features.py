@@ -1,0 +1,51 @@
+"""Body methods on TRAINING families (never test, never real world): leave-one-subset-out pair AP.
+
+    python bench/study_body_features.py textbook|sketch IMAGES_PER_SUBSET [METHODS]
+
+The shipped model detects the joints of the first IMAGES_PER_SUBSET images of every training
+subset; for each subset, a body detector of each method is fitted on the pairs of the other
+subsets and scores this one's. Prints the pooled AP over all held-out pairs and the mean of the
+per-subset APs (how SVM6 and SVM7 were chosen; see README).
+"""
+import sys
+
+import numpy as np
+
+from linknet.bodies import PairSamples, fit_body_detector, pair_samples
+from linknet.config import load_config
+from linknet.data import cached_split, split_subsets
+from linknet.fileio import load_grey
+from linknet.labels import load_dataset
+from linknet.metrics import average_precision
+from linknet.pipeline import detect_joints
+from linknet.recognize import load_default_model
+
+split, per = sys.argv[1], int(sys.argv[2])
+methods = sys.argv[3].split(",") if len(sys.argv) > 3 else ["svm4", "svm6", "svm7"]
+cfg = load_config(f"configs/{split}.yaml")
+samples = load_dataset(cached_split(split, cfg))
+train, _ = split_subsets(split)
+model = load_default_model(split)
+pick = [s for sub in train for s in [x for x in samples if x.label.subset == sub][:per]]
+images = [load_grey(s.image_path) for s in pick]
+detections = [detect_joints(model.joints, g, model.config) for g in images]
+data = pair_samples(images, [s.label for s in pick], detections, model.bodies.geodesic, progress=True)
+subset = np.array([s.label.subset for s in pick])
+
+
+def part(keep: np.ndarray) -> PairSamples:
+    idx = np.nonzero(keep)[0]
+    return PairSamples(*[[getattr(data, f)[i] for i in idx] for f in PairSamples.__dataclass_fields__])
+
+
+for method in methods:
+    confs, truths, per_subset = [], [], []
+    for held in train:
+        detector, _ = fit_body_detector(part(subset != held), method)
+        x, y = part(subset == held).features(method)
+        c = detector.confidence(x)
+        confs.append(c), truths.append(y > 0)
+        per_subset.append(average_precision(c, y > 0, int((y > 0).sum())))
+    c, t = np.concatenate(confs), np.concatenate(truths)
+    print(f"{split} {method}: pooled pair AP {average_precision(c, t, int(t.sum())):.3f}, "
+          f"mean over subsets {np.nanmean(per_subset):.3f}", flush=True)

@@ -1,0 +1,59 @@
+"""Joint detector settings on TRAINING families (never test, never real world).
+
+    python bench/study_joint_settings.py textbook|sketch TRAIN_IMAGES TEST_IMAGES [VARIANTS]
+
+For each training subset, a CSVM joint detector is trained on TRAIN_IMAGES images drawn (seeded)
+from the other training subsets and detects the first TEST_IMAGES images of this one (with the
+foreground filter); prints the CSVM+FG AP per held-out subset and their mean, per variant.
+"""
+import sys
+from dataclasses import replace
+
+import numpy as np
+
+from linknet.config import load_config
+from linknet.data import cached_split, split_subsets
+from linknet.fileio import load_grey
+from linknet.joints import train_joint_detector
+from linknet.labels import load_dataset
+from linknet.metrics import average_precision, match_joints, match_radius, scoring_truth
+from linknet.pipeline import detect_joints
+
+VARIANTS = {"base": {}, "rounds2": {"hard_negative_rounds": 2}, "hard120": {"hard_negatives_per_image": 120},
+            "neg120": {"negatives_per_image": 120}, "ctx24": {"context_scales": (2.0, 4.0)},
+            "ctx1525": {"context_scales": (1.5, 2.5)}}
+
+split, n_train, n_test = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+names = sys.argv[4].split(",") if len(sys.argv) > 4 else list(VARIANTS)
+cfg = load_config(f"configs/{split}.yaml")
+samples = load_dataset(cached_split(split, cfg))
+train_subsets, _ = split_subsets(split)
+pool = [s for s in samples if s.label.subset in train_subsets]
+grey: dict = {}
+
+
+def load(sample):
+    if sample.name not in grey:
+        grey[sample.name] = load_grey(sample.image_path)
+    return grey[sample.name]
+
+
+for name in names:
+    joints = replace(cfg.joints, method="csvm", foreground=True, **VARIANTS[name])
+    config = replace(cfg, joints=joints)
+    aps = []
+    for held in train_subsets:
+        others = [s for s in pool if s.label.subset != held]
+        chosen = np.random.default_rng(0).choice(len(others), n_train, replace=False)
+        train = [others[i] for i in sorted(chosen)]
+        test = [s for s in pool if s.label.subset == held][:n_test]
+        detector = train_joint_detector([load(s) for s in train], [s.label for s in train], joints, cfg.features, seed=0)
+        confs, tps, num_true = [], [], 0
+        for s in test:
+            xy, conf = detect_joints(detector, load(s), config, use_context=True)
+            truth = scoring_truth(s.label)
+            m = match_joints(xy, conf, truth.linkage.joints, match_radius(s.label.width, s.label.height), truth.ignore_xy)
+            confs.append(np.asarray(conf)[m.scored]), tps.append(m.is_tp[m.scored])
+            num_true += m.num_true
+        aps.append(average_precision(np.concatenate(confs), np.concatenate(tps), num_true))
+    print(f"{split} {name}: CSVM+FG AP per held-out subset {np.round(aps, 2).tolist()}, mean {np.mean(aps):.3f}", flush=True)
