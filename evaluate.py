@@ -65,9 +65,10 @@ def main(argv=None) -> int:
         from linknet.evaluation import BODY_METHODS, CONDITIONS, evaluate_split, parse_conditions
 
         conditions = parse_conditions(args.conditions) if args.conditions else parse_conditions(config.evaluate.conditions)
-        print(f"evaluate: {args.split} split, conditions {', '.join(map(str, conditions))} of Table 5 (9, 10: ours) "
-              f"({'; '.join(CONDITIONS[c].name for c in conditions)}), joint AP of 4 methods, body AP of {2 * len(BODY_METHODS)} "
-              f"combinations, {config.optimizer.runs} NSGA-II runs per image, "
+        print(f"evaluate: {args.split} split, conditions {', '.join(map(str, conditions))} of Table 5 "
+              f"(9, 10: ours) ({'; '.join(CONDITIONS[c].name for c in conditions)}), joint AP of 4 "
+              f"methods, body AP of {2 * len(BODY_METHODS)} combinations, {config.optimizer.runs} NSGA-II "
+              f"runs per image, "
               f"{'all' if not config.evaluate.max_images else f'the first {config.evaluate.max_images}'} "
               f"images of each test subset, detectors trained on "
               f"{config.evaluate.train_images or 'all'} images of the other subsets "

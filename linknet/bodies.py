@@ -10,7 +10,7 @@ and, for SVM4, the two joint confidences. The four methods of Table 1:
   passes a third candidate joint and that joint's confidence (0 when it passes none). Two joints
   of neighbouring bodies are joined by a cheap, nearly straight ink path through the joint the
   bodies share, which SVM4 cannot tell from a body of its own;
-* ``svm7`` (ours): SVM6's features plus the mean ink along the pair's straight segment
+* ``svm7`` (ours): SVM6's features plus the ink of a corridor along the pair's straight segment
   (:func:`linknet.geodesic.segment_ink`), through a degree-2 polynomial map (the features, their
   squares and their pairwise products) before the linear SVM: whether a long cheap path means
   one body depends on how straight it is and whether it passes a joint, an interaction no
@@ -85,6 +85,11 @@ def svm_dimension(method: str) -> int:
     return f + f * (f + 1) // 2 if method in QUADRATIC else f
 
 
+def _ink_options(geodesic: dict) -> dict:
+    """The settings of :func:`segment_ink` among the geodesic ones (the same cost image)."""
+    return {k: v for k, v in geodesic.items() if k in ("intensity_floor", "paper_white")}
+
+
 def all_pairs(num_joints: int) -> np.ndarray:
     """Every pair ``(i, j)``, ``i < j``, of ``num_joints`` joints in row-major order, ``(P, 2)``."""
     i, j = np.triu_indices(num_joints, 1)
@@ -105,7 +110,7 @@ def pair_features(time: np.ndarray, distance: np.ndarray, joint_confidence: np.n
             confidence) or ``svm7`` (SVM6's and the segment's ink).
         through: ``(K, K, K)`` which joints each pair's path passes (``svm6``, ``svm7``; the
             third output of ``geodesic_features(..., through=True)``).
-        segment: ``(K, K)`` mean cost along each pair's straight segment (``svm7``;
+        segment: ``(K, K)`` the ink of a corridor along each pair's straight segment (``svm7``;
             :func:`linknet.geodesic.segment_ink`).
 
     Returns:
@@ -223,8 +228,7 @@ class BodyDetector:
         time, distance, through = features
         segment = None
         if self.method == "svm7":
-            options = {k: v for k, v in self.geodesic.items() if k in ("intensity_floor", "paper_white")}
-            segment = segment_ink(grey, joints, **options)
+            segment = segment_ink(grey, joints, **_ink_options(self.geodesic))
         return all_pairs(len(joints)), self.confidence(pair_features(time, distance, conf, self.method,
                                                                      through, segment))
 
@@ -367,14 +371,13 @@ def pair_samples(images: list[np.ndarray], labels: list, detections: list, geode
     """Geodesic features and truth of every pair of the given detections, image by image."""
     geodesic = dict(geodesic or {})
     out = PairSamples([], [], [], [], [], [], [], [])
-    ink = {k: v for k, v in geodesic.items() if k in ("intensity_floor", "paper_white")}
     items = zip(images, labels, detections)
     if progress:
         from tqdm import tqdm
         items = tqdm(items, total=len(images), desc="geodesic features", unit="image")
     for grey, label, (xy, conf) in items:
         time, distance, through = cached_geodesic_features(grey, xy, geodesic, cache)
-        segment = segment_ink(grey, xy, **ink)
+        segment = segment_ink(grey, xy, **_ink_options(geodesic))
         is_true, scored = pair_truth(all_pairs(len(xy)), xy, conf, label, match_fraction)
         for lst, v in zip((out.time, out.distance, out.through, out.segment, out.joints,
                            out.joint_confidence, out.is_true, out.scored),
