@@ -101,6 +101,9 @@ class ForegroundConfig:
     dilate: int = 7
     fill_holes: bool = False
     small_holes: float = 0.02        # fill holes up to a disc of this fraction of the diagonal (pin rings)
+    # Drop the edges of horizontal / vertical rules (axes, frames, grid lines) whose rows or
+    # columns are covered over this fraction of the image; 0 keeps the paper's filter.
+    rules: float = 0.5
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,11 @@ white inside wider than the dilation, so without this its centre, where the join
 a hole of the foreground and the paper's rule drops a true joint (11 of the 268 true joints of
 the textbook test families, 18 of 150 on the real-world drawings; with the fill 0 and 7). Large
 holes, the inside of a linkage's loops, stay open.
+
+Also past the paper: the edges of long horizontal and vertical rules (a plot's axes and frame,
+grid lines, ruled paper) are dropped before the dilation (``rules``), so they no longer join an
+unlabelled second mechanism, a legend or the tick labels to the drawing's region. Where a rule
+crosses the drawing, the dilation bridges the gap it leaves.
 """
 
 from __future__ import annotations
@@ -59,8 +64,36 @@ def sobel_edges(grey: np.ndarray) -> np.ndarray:
     return squared > 4.0 * mean
 
 
+def rule_lines(edges: np.ndarray, length: float = 0.5, run: float = 0.1) -> np.ndarray:
+    """The edge pixels of long horizontal and vertical rules: plot axes, frames, grid lines.
+
+    A rule row is a row whose edge pixels, gaps of up to 4 px bridged (where ticks and grid lines
+    cross), cover at least ``length`` of the image width; its rule pixels are those of its runs
+    at least ``run`` of the width long, so a bar that crosses the row keeps its edges. Columns
+    alike, against the height.
+
+    Shape:
+        (H, W) bool -> (H, W) bool
+    """
+    rules = np.zeros_like(edges)
+    for axis in (1, 0):
+        size = edges.shape[axis]
+        line = np.zeros((3, 3), dtype=bool)
+        line[(1, slice(None)) if axis == 1 else (slice(None), 1)] = True
+        bridged = ndimage.binary_closing(edges, structure=line[1:2] if axis == 1 else line[:, 1:2],
+                                         iterations=2)
+        covered = bridged.sum(axis=axis, keepdims=True) >= length * size
+        if not covered.any():
+            continue
+        runs, count = ndimage.label(bridged & covered, structure=line)
+        long_runs = np.bincount(runs.ravel(), minlength=count + 1) >= run * size
+        long_runs[0] = False
+        rules |= long_runs[runs] & edges
+    return rules
+
+
 def foreground_mask(grey: np.ndarray, saturate: float = 0.01, dilate: int = 7, fill_holes: bool = False,
-                    small_holes: float = 0.02) -> np.ndarray:
+                    small_holes: float = 0.02, rules: float = 0.5) -> np.ndarray:
     """The foreground region of a drawing (section 5.1.2).
 
     Args:
@@ -70,6 +103,8 @@ def foreground_mask(grey: np.ndarray, saturate: float = 0.01, dilate: int = 7, f
         fill_holes: fill the holes of the region (the paper does so for sketches).
         small_holes: fill holes up to the area of a disc of this fraction of the image diagonal
             in radius (pin rings); 0 keeps the paper's rule.
+        rules: drop the edges of rules covering this fraction of the image's rows or columns
+            (:func:`rule_lines`); 0 keeps the paper's rule.
 
     Returns:
         The mask; all False only for a blank image.
@@ -82,6 +117,8 @@ def foreground_mask(grey: np.ndarray, saturate: float = 0.01, dilate: int = 7, f
         raise ValueError(f"expected a grey (H, W) image, got shape {grey.shape}")
     height, width = grey.shape
     edges = sobel_edges(saturate_grey_levels(grey, saturate))
+    if rules > 0:
+        edges &= ~rule_lines(edges, rules)
     radius = max(1, int(round(dilate * math.hypot(height, width) / REFERENCE_DIAGONAL)))
     dilated = ndimage.binary_dilation(edges, structure=disk(radius))
     regions, count = ndimage.label(dilated)

@@ -59,7 +59,7 @@ def detect_joints(detector, grey: np.ndarray, config: Config, use_context: bool 
     if config.joints.foreground:
         fg = config.foreground
         mask = foreground_mask(grey, saturate=fg.saturate, dilate=fg.dilate, fill_holes=fg.fill_holes,
-                               small_holes=fg.small_holes)
+                               small_holes=fg.small_holes, rules=fg.rules)
         xy, conf = filter_by_mask(xy, conf, mask)
     return xy, conf
 

@@ -80,3 +80,41 @@ def test_small_holes_keep_the_centre_of_a_wide_pin_ring():
     mask = foreground_mask(grey)
     assert mask[rows, cols].all()
     assert not mask[310, 410]
+
+
+def plotted(figure_grey: np.ndarray, other=(40, 40, 90, 90)) -> np.ndarray:
+    """The figure drawn over plot axes crossing the image, ticks on them, with a second small
+    drawing (a square) standing on the horizontal axis far from the figure."""
+    im = Image.fromarray((figure_grey * 255).astype(np.uint8))
+    d = ImageDraw.Draw(im)
+    w, h = im.size
+    d.line([(0, 160), (w, 160)], fill=0, width=1)
+    d.line([(200, 0), (200, h)], fill=0, width=1)
+    for x in range(10, w, 20):
+        d.line([(x, 157), (x, 163)], fill=0, width=1)
+    x0, y0, x1, y1 = other[0], 160 - other[3] + other[1], other[2], 160
+    d.rectangle([x0, y0 - 30, x1, y1], outline=0, width=3)
+    return np.asarray(im, np.float32) / 255
+
+
+def test_rules_no_longer_join_a_second_drawing_to_the_figure():
+    grey, joints = figure(text=False)
+    grey = plotted(grey)
+    rows, cols = joints[:, 1].astype(int), joints[:, 0].astype(int)
+    paper = foreground_mask(grey, rules=0)
+    assert paper[rows, cols].all() and paper[100, 40]  # the axes join the square to the figure
+    mask = foreground_mask(grey)
+    assert mask[rows, cols].all()  # the figure, which the axes cross, stays one region
+    assert not mask[100, 40] and not mask[160, 380] and not mask[290, 200]
+
+
+def test_rule_lines_are_the_long_rows_and_columns_only():
+    from linknet.foreground import rule_lines
+
+    grey, _ = figure(text=False)
+    assert not rule_lines(sobel_edges(grey)).any()  # a drawing's own bars are no rules
+    rules = rule_lines(sobel_edges(plotted(grey)))
+    rows, cols = np.nonzero(rules)
+    assert rules[155:166, 300:390].any(axis=0).all() and rules[220:290, 195:206].any(axis=1).all()
+    on_axes = (np.abs(rows - 160) <= 3) | (np.abs(cols - 200) <= 3)
+    assert on_axes.all()  # the bars, which cross the axes, keep their edges; so do the ticks
