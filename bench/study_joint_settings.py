@@ -21,7 +21,10 @@ from linknet.pipeline import detect_joints
 
 VARIANTS = {"base": {}, "rounds2": {"hard_negative_rounds": 2}, "hard120": {"hard_negatives_per_image": 120},
             "neg120": {"negatives_per_image": 120}, "ctx24": {"context_scales": (2.0, 4.0)},
-            "ctx1525": {"context_scales": (1.5, 2.5)}}
+            "ctx1525": {"context_scales": (1.5, 2.5)},
+            "th075": {"proposal_threshold": -0.75}, "th1": {"proposal_threshold": -1.0},
+            "th125": {"proposal_threshold": -1.25}}
+DETECTION_ONLY = {"proposal_threshold"}  # variants differing only in these share the trained detectors
 
 split, n_train, n_test = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 names = sys.argv[4].split(",") if len(sys.argv) > 4 else list(VARIANTS)
@@ -30,6 +33,7 @@ samples = load_dataset(cached_split(split, cfg))
 train_subsets, _ = split_subsets(split)
 pool = [s for s in samples if s.label.subset in train_subsets]
 grey: dict = {}
+detectors: dict = {}
 
 
 def load(sample):
@@ -47,7 +51,11 @@ for name in names:
         chosen = np.random.default_rng(0).choice(len(others), n_train, replace=False)
         train = [others[i] for i in sorted(chosen)]
         test = [s for s in pool if s.label.subset == held][:n_test]
-        detector = train_joint_detector([load(s) for s in train], [s.label for s in train], joints, cfg.features, seed=0)
+        trained = tuple(sorted((k, v) for k, v in VARIANTS[name].items() if k not in DETECTION_ONLY))
+        if (held, trained) not in detectors:
+            detectors[held, trained] = train_joint_detector([load(s) for s in train], [s.label for s in train],
+                                                            joints, cfg.features, seed=0)
+        detector = detectors[held, trained]
         confs, tps, num_true = [], [], 0
         for s in test:
             xy, conf = detect_joints(detector, load(s), config, use_context=True)
