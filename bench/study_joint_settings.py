@@ -5,6 +5,8 @@
 For each training subset, a CSVM joint detector is trained on TRAIN_IMAGES images drawn (seeded)
 from the other training subsets and detects the first TEST_IMAGES images of this one (with the
 foreground filter); prints the CSVM+FG AP per held-out subset and their mean, per variant.
+Variants change the split's config (``base``: the config as it is; ``base1``: trained at one
+scale, the paper's way; ``scales``: at 0.8x, 1x and 1.25x).
 """
 import sys
 from dataclasses import replace
@@ -23,7 +25,10 @@ VARIANTS = {"base": {}, "rounds2": {"hard_negative_rounds": 2}, "hard120": {"har
             "neg120": {"negatives_per_image": 120}, "ctx24": {"context_scales": (2.0, 4.0)},
             "ctx1525": {"context_scales": (1.5, 2.5)},
             "th075": {"proposal_threshold": -0.75}, "th1": {"proposal_threshold": -1.0},
-            "th125": {"proposal_threshold": -1.25}}
+            "th125": {"proposal_threshold": -1.25}, "scales": {"scales": (0.8, 1.0, 1.25)},
+            "base1": {"scales": (1.0,)}}
+# Every variant but "base" and "scales" trains at one scale (how the README's numbers were taken).
+VARIANTS = {name: ({"scales": (1.0,)} | v if name not in ("base", "scales") else v) for name, v in VARIANTS.items()}
 DETECTION_ONLY = {"proposal_threshold"}  # variants differing only in these share the trained detectors
 
 split, n_train, n_test = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])

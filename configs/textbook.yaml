@@ -7,6 +7,8 @@ data:
 joints:
   method: csvm
   foreground: true
+  # Past the paper: train on every image also at 0.8x and 1.25x (pins of every size).
+  scales: [0.8, 1.0, 1.25]
 foreground:
   fill_holes: false
 bodies:

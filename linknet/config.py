@@ -87,6 +87,8 @@ class JointConfig:
     # detections an image (bench/study_joint_threshold.py), and a missed joint is unrecoverable.
     proposal_threshold: float = -0.5
     context_scales: tuple[float, ...] = (2.0, 3.0)
+    # Training images also join rescaled by these factors (1.0: as they are): pins of every size.
+    scales: tuple[float, ...] = (1.0,)
     negative_distance: float = 24.0  # px at 800 x 600: negatives lie farther than this from joints
     hard_negatives_per_image: int = 60
     weight_holdout: float = 0.2      # fraction of training images whose proposals fit CSVM weights

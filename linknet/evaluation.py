@@ -510,25 +510,24 @@ def train_subset_detectors(images: list[np.ndarray], labels: list, config: Confi
 
     One CSVM joint detector serves all four joint methods (root only = SVM; with or without the
     foreground filter). The body detectors use 5-fold stacking: the fold detectors are trained
-    once and their out-of-fold detections reused by every body method.
+    once (as :func:`linknet.pipeline.train` trains them, :func:`~linknet.pipeline.fold_config`)
+    and their out-of-fold detections reused by every body method.
     """
     from linknet.bodies import body_training_options, stacked_joint_detections, train_body_detector
     from linknet.joints import train_joint_detector
-    from linknet.pipeline import detect_joints
+    from linknet.pipeline import detect_joints, fold_config
 
     joint_config = replace(config.joints, method="csvm")
     cfg = replace(config, joints=joint_config)
 
-    def train_joints(ims, lbs):
-        return train_joint_detector(ims, lbs, joint_config, config.features, seed=seed)
-
-    joints = train_joints(images, labels)
+    joints = train_joint_detector(images, labels, joint_config, config.features, seed=seed)
+    fold_joints = fold_config(cfg).joints
     fold_detectors: dict = {}
 
     def memo_train(ims, lbs):
         key = tuple(id(i) for i in ims)
         if key not in fold_detectors:
-            fold_detectors[key] = train_joints(ims, lbs)
+            fold_detectors[key] = train_joint_detector(ims, lbs, fold_joints, config.features, seed=seed)
         return fold_detectors[key]
 
     bodies = {}

@@ -479,6 +479,37 @@ def _clip_centres(centres: np.ndarray, width: int, height: int) -> np.ndarray:
     return np.stack([np.clip(centres[:, 0], 0, width - 1), np.clip(centres[:, 1], 0, height - 1)], 1)
 
 
+def rescaled_copies(images: list[np.ndarray], labels: list, scales: tuple[float, ...]
+                    ) -> tuple[list[np.ndarray], list, list[int]]:
+    """Every training image and its label at every scale (1: the image itself), and the index of
+    the original of each copy, originals' copies in order.
+
+    A drawing's pins and bars come in every size; the HOG window does not. Copies drawn larger
+    and smaller (bilinear, anti-aliased when shrinking) teach the classifiers pins of sizes no
+    training family draws.
+    """
+    from dataclasses import replace
+
+    from skimage.transform import rescale
+
+    out_images, out_labels, origin = [], [], []
+    for k, (grey, label) in enumerate(zip(images, labels)):
+        for f in scales:
+            if f == 1.0:
+                out_images.append(grey)
+                out_labels.append(label)
+            else:
+                copy = rescale(np.asarray(grey, np.float32), f, order=1, anti_aliasing=f < 1).astype(np.float32)
+                h, w = copy.shape
+                fx, fy = w / grey.shape[1], h / grey.shape[0]
+                out_images.append(copy)
+                out_labels.append(replace(
+                    label, width=w, height=h, linkage=label.linkage.transformed(np.array([[fx, 0, 0], [0, fy, 0]])),
+                    extra_points=np.asarray(label.extra_points, float).reshape(-1, 2) * [fx, fy]))
+            origin.append(k)
+    return out_images, out_labels, origin
+
+
 class _ImageData:
     """Training windows of one image, as descriptors per classifier level."""
 
@@ -497,6 +528,9 @@ def train_joint_detector(images: list[np.ndarray], labels: list, joint_config: J
     linear SVM; (f) ``hard_negative_rounds`` rounds of mining: the non-maximum-suppressed peaks of
     each training image's heat map with distance above -1 (inside the margin), away from joints,
     become negatives, and the SVM is retrained from its previous weights.
+
+    With ``scales`` other than ``(1.0,)``, every image joins at each scale (:func:`rescaled_copies`);
+    the copies of one image are all fitted on or all held out.
 
     CSVM: the context classifiers train on the same windows at their larger sizes. The weights of
     the three distances come from logistic regression on the root proposals of held-out images
@@ -527,7 +561,12 @@ def train_joint_detector(images: list[np.ndarray], labels: list, joint_config: J
     order = rng.permutation(len(images))
     n_hold = int(round(joint_config.weight_holdout * len(images))) if len(images) > 1 else 0
     n_hold = min(max(n_hold, 1 if len(images) > 1 else 0), len(images) - 1)
-    held, fit = sorted(order[:n_hold].tolist()), sorted(order[n_hold:].tolist())
+    if not joint_config.scales or min(joint_config.scales) <= 0:
+        raise LinknetError(f"scales must be positive factors, got {list(joint_config.scales)}", "joints.scales")
+    held_originals = set(order[:n_hold].tolist())
+    images, labels, origin = rescaled_copies(images, labels, tuple(joint_config.scales))
+    held = [k for k, o in enumerate(origin) if o in held_originals]
+    fit = [k for k, o in enumerate(origin) if o not in held_originals]
     data = [_ImageData() for _ in images]
 
     def bar(it, desc):

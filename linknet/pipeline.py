@@ -12,7 +12,7 @@ stacked k-fold learning, section 5.2.1); ``candidates`` runs g1-h2 on one grey i
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -71,14 +71,22 @@ def train_joints(images, labels, config: Config, seed: int | None = None, progre
                                 seed=config.train.seed if seed is None else seed, progress=progress)
 
 
+def fold_config(config: Config) -> Config:
+    """The config of the stacking's fold joint detectors: the final detector's, trained on the
+    images as they are (``joints.scales`` only for the final detector, which triples its cost; the
+    folds only give the body detector realistic detections)."""
+    return replace(config, joints=replace(config.joints, scales=(1.0,)))
+
+
 def train(images: list[np.ndarray], labels: list, config: Config, progress: bool = False) -> Model:
     """Fit g1 on every image, and g2 by stacked k-fold learning on out-of-fold joint detections."""
     from linknet.bodies import body_training_options, train_body_detector
 
     joints = train_joints(images, labels, config, progress=progress)
+    folds = fold_config(config)
     bodies = train_body_detector(
         images, labels,
-        train_joints=lambda ims, lbs: train_joints(ims, lbs, config),
+        train_joints=lambda ims, lbs: train_joints(ims, lbs, folds),
         detect=lambda det, grey: detect_joints(det, grey, config),
         seed=config.train.seed, progress=progress, **body_training_options(config.bodies))
     return Model(config, joints, bodies)

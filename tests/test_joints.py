@@ -1,5 +1,7 @@
 """Joint detector g1: convolution = window-by-window classifier, augmentation, NMS, training."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -222,3 +224,32 @@ def test_training_is_deterministic():
     a, b = (train_joint_detector([g for g, _ in data], [lb for _, lb in data], config, FeatureConfig(), seed=5)
             for _ in range(2))
     torch.testing.assert_close(a.weight, b.weight, rtol=0, atol=0)
+
+
+def test_rescaled_copies_carry_their_labels():
+    from linknet.joints import rescaled_copies
+
+    rng = np.random.default_rng(2)
+    grey, label = toy_drawing(rng)
+    label = dataclasses.replace(label, extra_points=np.array([[100.0, 50.0]]))
+    images, labels, origin = rescaled_copies([grey, grey], [label, label], (1.0, 0.5, 1.5))
+    assert origin == [0, 0, 0, 1, 1, 1] and images[0] is grey and labels[0] is label
+    for im, lb, f in zip(images[:3], labels[:3], (1.0, 0.5, 1.5)):
+        assert im.shape == (round(240 * f), round(320 * f)) and (lb.width, lb.height) == (im.shape[1], im.shape[0])
+        np.testing.assert_allclose(lb.joints, label.joints * f)
+        np.testing.assert_allclose(lb.extra_points, [[100 * f, 50 * f]])
+        rows, cols = (lb.joints[:, 1] + 0.5).astype(int), (lb.joints[:, 0] + 0.5).astype(int)
+        ring = lb.joints[:, None] + 6 * f * np.array([[1, 0], [-1, 0], [0, 1], [0, -1]])[None]
+        on_ring = im[(ring[..., 1]).astype(int), (ring[..., 0]).astype(int)]
+        assert (on_ring.mean(axis=1) < im[rows, cols] - 0.3).all()  # the pin rings moved with the joints
+
+
+def test_training_at_several_scales_adds_every_copy():
+    rng = np.random.default_rng(9)
+    data = [toy_drawing(rng, 160, 120, 3) for _ in range(3)]
+    config = JointConfig(negatives_per_image=10, hard_negatives_per_image=10, epochs=10, scales=(1.0, 0.8))
+    det = train_joint_detector([g for g, _ in data], [lb for _, lb in data], config, FeatureConfig(), seed=5)
+    assert det.training_stats["root"]["windows"][0] == 6 * 3 * 3 * 2
+    with pytest.raises(LinknetError, match="scales"):
+        train_joint_detector([g for g, _ in data], [lb for _, lb in data], dataclasses.replace(config, scales=(0.0,)),
+                             FeatureConfig(), seed=5)

@@ -41,3 +41,13 @@ def test_bad_checkpoints_are_named(tmp_path):
     torch.save(state, tmp_path / "other.pt")
     with pytest.raises(LinknetError, match="other.pt: checkpoint config does not match.*removed_key"):
         load_model(tmp_path / "other.pt")
+
+
+def test_fold_detectors_train_on_the_images_as_they_are():
+    from linknet.config import Config, JointConfig
+    from linknet.pipeline import fold_config
+
+    config = Config(joints=JointConfig(method="csvm", scales=(0.8, 1.0, 1.25), nms_radius=15.0))
+    folds = fold_config(config)
+    assert folds.joints.scales == (1.0,) and folds.joints.nms_radius == 15.0 and folds.joints.method == "csvm"
+    assert folds.bodies == config.bodies and config.joints.scales == (0.8, 1.0, 1.25)
