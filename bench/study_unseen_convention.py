@@ -1,0 +1,51 @@
+"""How much of a subset's joint AP gap is its unseen drawing convention? A diagnostic, not a tuning.
+
+    python bench/study_unseen_convention.py textbook|sketch SUBSET [TRAIN_IMAGES] [SEEN]
+
+Trains two CSVM joint detectors of TRAIN_IMAGES images each (default 30, at one scale): one drawn
+(seeded) from the split's training subsets only, one with SEEN (default 7) of those replaced by
+the first SEEN images of SUBSET. Both detect the remaining images of SUBSET (with the foreground
+filter) and the CSVM+FG AP of each is printed. When SUBSET is a test subset this trains on some of
+its images, so nothing here may choose a setting: the held-out numbers of the README come from
+evaluate.py, which never does. It tells a detector that cannot represent a convention from one
+that has never seen it.
+"""
+import sys
+from dataclasses import replace
+
+import numpy as np
+
+from linknet.config import load_config
+from linknet.data import cached_split, split_subsets
+from linknet.fileio import load_grey
+from linknet.joints import train_joint_detector
+from linknet.labels import load_dataset
+from linknet.metrics import average_precision, match_joints, match_radius, scoring_truth
+from linknet.pipeline import detect_joints
+
+split, subset = sys.argv[1], sys.argv[2]
+n_train = int(sys.argv[3]) if len(sys.argv) > 3 else 30
+n_seen = int(sys.argv[4]) if len(sys.argv) > 4 else 7
+cfg = load_config(f"configs/{split}.yaml")
+cfg = replace(cfg, joints=replace(cfg.joints, method="csvm", foreground=True, scales=(1.0,)))
+samples = load_dataset(cached_split(split, cfg))
+train_subsets, _ = split_subsets(split)
+pool = [s for s in samples if s.label.subset in train_subsets and s.label.subset != subset]
+own = [s for s in samples if s.label.subset == subset]
+if len(own) <= n_seen:
+    sys.exit(f"study_unseen_convention: subset {subset!r} has {len(own)} images, needs more than {n_seen}")
+test = own[n_seen:]
+chosen = sorted(np.random.default_rng(0).choice(len(pool), n_train, replace=False))
+for name, seen in (("unseen", 0), (f"seen {n_seen}", n_seen)):
+    train = [pool[i] for i in chosen[: n_train - seen]] + own[:seen]
+    detector = train_joint_detector([load_grey(s.image_path) for s in train], [s.label for s in train],
+                                    cfg.joints, cfg.features, seed=0)
+    confs, tps, num_true = [], [], 0
+    for s in test:
+        xy, conf = detect_joints(detector, load_grey(s.image_path), cfg, use_context=True)
+        truth = scoring_truth(s.label)
+        m = match_joints(xy, conf, truth.linkage.joints, match_radius(s.label.width, s.label.height), truth.ignore_xy)
+        confs.append(np.asarray(conf)[m.scored]), tps.append(m.is_tp[m.scored])
+        num_true += m.num_true
+    ap = average_precision(np.concatenate(confs), np.concatenate(tps), num_true)
+    print(f"{split} {subset} {name}: CSVM+FG AP on its last {len(test)} images {ap:.3f}", flush=True)
