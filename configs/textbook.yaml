@@ -12,7 +12,7 @@ joints:
 foreground:
   fill_holes: false
 bodies:
-  method: svm4
+  method: svm7   # ours: SVM6 plus the straight segment's ink, on a quadratic map (see README)
 optimizer:
   constraints: graph
 train:
