@@ -50,8 +50,8 @@ def main(argv=None) -> int:
     import torch
 
     from linknet.config import config_to_dict, load_config, save_config
+    from linknet.evaluation.report import example_images, write_dataset_report, write_split_report, write_tensorboard
     from linknet.fileio import atomic_write_json
-    from linknet.report import example_images, write_dataset_report, write_split_report, write_tensorboard
 
     args = parse_args(argv)
     torch.set_num_threads(1)
@@ -62,7 +62,7 @@ def main(argv=None) -> int:
         config = load_config(args.config or (default if default.is_file() else None))
         config = _with_eval(config, args, split=args.split)
         out = Path(args.out or f"runs/eval-{args.split}")
-        from linknet.evaluation import BODY_METHODS, CONDITIONS, evaluate_split, parse_conditions
+        from linknet.evaluation.protocol import BODY_METHODS, CONDITIONS, evaluate_split, parse_conditions
 
         conditions = parse_conditions(args.conditions) if args.conditions else parse_conditions(config.evaluate.conditions)
         print(f"evaluate: {args.split} split, conditions {', '.join(map(str, conditions))} of Table 5 "
@@ -73,7 +73,7 @@ def main(argv=None) -> int:
               f"images of each test subset, detectors trained on "
               f"{config.evaluate.train_images or 'all'} images of the other subsets "
               f"({config.bodies.folds}-fold stacking) -> {out}", file=sys.stderr)
-        from linknet.evaluation import check_cache_key
+        from linknet.evaluation.protocol import check_cache_key
 
         # every setting but which conditions and how many test images: those only add or skip
         # cached files
@@ -88,8 +88,8 @@ def main(argv=None) -> int:
         results["cpu_seconds"] = time.process_time() - start_cpu
         atomic_write_json(out / "results.json", results)
         report = write_split_report(results, records, out)
-        from linknet.data import cached_split
-        from linknet.labels import load_dataset
+        from linknet.data.datasets import cached_split
+        from linknet.data.labels import load_dataset
 
         samples = [s for s in load_dataset(cached_split(args.split, config)) if s.label.subset in results["subsets"]]
         first = {}
@@ -108,11 +108,11 @@ def main(argv=None) -> int:
                                                  ("solvable", "solved", "top1", "top5", "user_effort_ratio")
                                                  if o.get(k) is not None))
     else:
-        from linknet.evaluation import ModelStages, check_cache_key, evaluate_dataset
-        from linknet.labels import load_dataset
-        from linknet.metrics import scoring_truth
+        from linknet.data.labels import load_dataset
+        from linknet.evaluation.metrics import scoring_truth
+        from linknet.evaluation.protocol import ModelStages, check_cache_key, evaluate_dataset
+        from linknet.interface.recognize import load_default_model
         from linknet.pipeline import load_model
-        from linknet.recognize import load_default_model
 
         data = Path(args.data)
         out = Path(args.out or f"runs/eval-{data.resolve().name}")

@@ -36,8 +36,8 @@ def main(argv=None) -> int:
     from linknet.errors import LinknetError
 
     try:
-        from linknet.training import run_training
         from linknet.config import load_config
+        from linknet.training import run_training
 
         config = load_config(args.config, parse_overrides(args.set))
         t0 = time.time()

@@ -12,11 +12,10 @@ from pathlib import Path
 
 
 def run(quick: bool) -> dict:
+    import linknet.data.render  # noqa: F401  (imports are not part of the measured work)
+    import linknet.mechanics.generator  # noqa: F401
     from linknet.config import Config
-    from linknet.data import generate_split, split_plan
-
-    import linknet.render  # noqa: F401  (imports are not part of the measured work)
-    import linknet.mechanisms  # noqa: F401
+    from linknet.data.datasets import generate_split, split_plan
 
     config = Config()
     images = len(split_plan("textbook", config))

@@ -1,7 +1,7 @@
 """Geodesic features for 20 candidate joints on one 800 x 600 figure (issue target: < 0.5 s).
 
 The reference is the straightforward computation: one full-image MCP per joint
-(:func:`linknet.geodesic.geodesic_features_reference`); the measured one is the bounded search
+(:func:`linknet.vision.geodesic.geodesic_features_reference`); the measured one is the bounded search
 (crop, symmetric pairs, early stop, coarse grid for far pairs).
 """
 
@@ -12,7 +12,7 @@ import time
 import numpy as np
 from PIL import Image, ImageDraw
 
-from linknet.geodesic import geodesic_features, geodesic_features_reference
+from linknet.vision.geodesic import geodesic_features, geodesic_features_reference
 
 
 def figure(seed: int = 0, width: int = 800, height: int = 600, candidates: int = 20):

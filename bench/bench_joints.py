@@ -24,7 +24,7 @@ import torch
 from PIL import Image, ImageDraw
 from skimage.feature import hog
 
-from linknet.joints import JointDetector
+from linknet.vision.joints import JointDetector
 
 
 def drawing(seed: int = 0, width: int = 800, height: int = 600) -> np.ndarray:

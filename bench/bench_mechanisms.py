@@ -14,8 +14,8 @@ import time
 import numpy as np
 from scipy.optimize import least_squares
 
-from linknet.kinematics import LoopClosure
-from linknet.mechanisms import random_mechanism
+from linknet.mechanics.generator import random_mechanism
+from linknet.mechanics.kinematics import LoopClosure
 
 
 def _generation(count: int) -> dict:

@@ -9,9 +9,9 @@ Seconds are the child's CPU time (``time.process_time``), which on one thread is
 core and, unlike wall time, does not grow when other jobs share the machine.
 
 ``python bench/bench_optimize.py --study`` measures, on noisy candidates made from labelled random
-mechanisms (``linknet.optimize.noisy_candidates``), the solved / top-1 / top-5 rates of both
+mechanisms (``linknet.structure.optimize.noisy_candidates``), the solved / top-1 / top-5 rates of both
 engines on the same candidate sets, the top-1 rate of every ordering rule of
-``linknet.optimize.ORDERING_RULES`` (the ordering only re-sorts each run's distinct solutions,
+``linknet.structure.optimize.ORDERING_RULES`` (the ordering only re-sorts each run's distinct solutions,
 so all rules are scored on the same runs), and the top-1 rate of the default rule for several
 prior costs of a body (``BODY_LOG_PRIOR``; chosen on ``--seed 0``, checked on ``--seed 1000`` and
 ``--seed 2000``). Prints one JSON object.
@@ -49,7 +49,7 @@ def labelled_mechanisms(count: int, seed: int):
 
 def candidate_sets(count: int, seed: int, **noise):
     """``[(candidates, true candidate edges)]`` made from labelled random mechanisms."""
-    from linknet.optimize import noisy_candidates
+    from linknet.structure.optimize import noisy_candidates
 
     rng = np.random.default_rng(seed + 1)
     out = []
@@ -62,7 +62,7 @@ def candidate_sets(count: int, seed: int, **noise):
 def n15_candidates(seed: int = 0):
     """15 candidates: an eight-bar (or any mechanism) plus false joints up to 15."""
     from linknet import mechanisms
-    from linknet.optimize import noisy_candidates
+    from linknet.structure.optimize import noisy_candidates
 
     rng = np.random.default_rng(seed)
     lk = mechanisms.random_mechanism(rng, family="eightbar-triad").linkage
@@ -84,8 +84,14 @@ def rates(sets, config, seed: int = 0, rules=None):
     merged_top-N: fraction of sets whose true mechanism is among the first N of the result's
     merged solutions (the non-dominated union of the runs, what the recognizer writes).
     """
-    from linknet.optimize import (ORDERING_RULES, candidate_edges, evidence_of,
-                                  hypothesis_log_posterior, optimize, order_solutions)
+    from linknet.structure.optimize import (
+        ORDERING_RULES,
+        candidate_edges,
+        evidence_of,
+        hypothesis_log_posterior,
+        optimize,
+        order_solutions,
+    )
 
     rules = list(ORDERING_RULES) if rules is None else rules
     solved, top1, top5, runs, seconds, merged1, merged5 = 0, 0, 0, 0, 0.0, 0, 0
@@ -126,7 +132,7 @@ def rates(sets, config, seed: int = 0, rules=None):
 def _time_child(repeats: int) -> dict:
     """Runs inside the single-threaded child: one run per engine on the same 15 candidates."""
     from linknet.config import OptimizerConfig
-    from linknet.optimize import NSGA2Parameters, StructureProblem, run_fast_nsga2, run_pymoo_nsga2
+    from linknet.structure.optimize import NSGA2Parameters, StructureProblem, run_fast_nsga2, run_pymoo_nsga2
 
     cands = n15_candidates(0)
     params = NSGA2Parameters.from_config(OptimizerConfig(), cands.num_joints)

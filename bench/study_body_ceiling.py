@@ -22,11 +22,11 @@ import numpy as np
 import yaml
 
 from linknet.config import config_from_dict
-from linknet.data import cached_split
-from linknet.evaluation import ModelStages, _cached_detectors, joint_record
+from linknet.data.datasets import cached_split
+from linknet.data.labels import load_dataset
+from linknet.evaluation.metrics import IGNORED, average_precision, match_edges, match_radius, scoring_truth
+from linknet.evaluation.protocol import ModelStages, _cached_detectors, joint_record
 from linknet.fileio import load_grey
-from linknet.labels import load_dataset
-from linknet.metrics import IGNORED, average_precision, match_edges, match_radius, scoring_truth
 from linknet.pipeline import Model
 
 out = Path(sys.argv[1])

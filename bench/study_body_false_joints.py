@@ -25,14 +25,21 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from linknet.bodies import all_pairs, pair_features, pair_samples, quadratic_map, stacked_joint_detections
 from linknet.config import load_config
-from linknet.data import cached_split, split_subsets
+from linknet.data.datasets import cached_split, split_subsets
+from linknet.data.labels import load_dataset
+from linknet.evaluation.metrics import (
+    IGNORED,
+    average_precision,
+    match_edges,
+    match_joints,
+    match_radius,
+    scoring_truth,
+)
 from linknet.fileio import load_grey
-from linknet.joints import fit_linear_svm, fit_logistic
-from linknet.labels import load_dataset
-from linknet.metrics import IGNORED, average_precision, match_edges, match_joints, match_radius, scoring_truth
 from linknet.pipeline import detect_joints, fold_config, train_joints
+from linknet.vision.bodies import all_pairs, pair_features, pair_samples, quadratic_map, stacked_joint_detections
+from linknet.vision.joints import fit_linear_svm, fit_logistic
 
 split, cache = sys.argv[1], Path(sys.argv[2])
 variants = sys.argv[3].split(",") if len(sys.argv) > 3 else [
@@ -69,7 +76,7 @@ def features(n: int, method: str) -> np.ndarray:
 
 
 def fit(x: np.ndarray, y: np.ndarray, quadratic: bool):
-    """The body SVM of linknet.bodies.fit_body_detector (balanced, standardised, C = 1)."""
+    """The body SVM of linknet.vision.bodies.fit_body_detector (balanced, standardised, C = 1)."""
     mean, std = x.mean(0), x.std(0)
     std = np.where(std > 1e-12, std, 1.0)
 

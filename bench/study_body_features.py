@@ -11,14 +11,14 @@ import sys
 
 import numpy as np
 
-from linknet.bodies import PairSamples, fit_body_detector, pair_samples
 from linknet.config import load_config
-from linknet.data import cached_split, split_subsets
+from linknet.data.datasets import cached_split, split_subsets
+from linknet.data.labels import load_dataset
+from linknet.evaluation.metrics import average_precision
 from linknet.fileio import load_grey
-from linknet.labels import load_dataset
-from linknet.metrics import average_precision
+from linknet.interface.recognize import load_default_model
 from linknet.pipeline import detect_joints
-from linknet.recognize import load_default_model
+from linknet.vision.bodies import PairSamples, fit_body_detector, pair_samples
 
 split, per = sys.argv[1], int(sys.argv[2])
 methods = sys.argv[3].split(",") if len(sys.argv) > 3 else ["svm4", "svm6", "svm7"]

@@ -2,17 +2,21 @@
 
     python bench/study_body_threshold.py textbook|sketch IMAGES_PER_FAMILY
 """
-import sys, numpy as np
-from linknet.config import load_config
-from linknet.data import cached_split, split_subsets
-from linknet.labels import load_dataset
-from linknet.metrics import match_radius, scoring_truth, solution_correct, solvable
-from linknet.pipeline import detect_joints
-from linknet.bodies import filter_unused_joints
+import sys
+
+import numpy as np
+
 from linknet.candidates import Candidates
-from linknet.optimize import optimize
-from linknet.recognize import load_default_model
+from linknet.config import load_config
+from linknet.data.datasets import cached_split, split_subsets
+from linknet.data.labels import load_dataset
+from linknet.evaluation.metrics import match_radius, scoring_truth, solution_correct, solvable
 from linknet.fileio import load_grey
+from linknet.interface.recognize import load_default_model
+from linknet.pipeline import detect_joints
+from linknet.structure.optimize import optimize
+from linknet.vision.bodies import filter_unused_joints
+
 split = sys.argv[1]; per = int(sys.argv[2])
 cfg = load_config(f"configs/{split}.yaml"); samples = load_dataset(cached_split(split, cfg))
 train, _ = split_subsets(split)

@@ -12,12 +12,12 @@ from collections import defaultdict
 import numpy as np
 
 from linknet.config import load_config
-from linknet.data import cached_split
+from linknet.data.datasets import cached_split
+from linknet.data.labels import load_dataset
+from linknet.evaluation.metrics import average_precision, match_joints, match_radius, scoring_truth
 from linknet.fileio import load_grey
-from linknet.foreground import filter_by_mask, foreground_mask
-from linknet.labels import load_dataset
-from linknet.metrics import average_precision, match_joints, match_radius, scoring_truth
-from linknet.recognize import load_default_model
+from linknet.interface.recognize import load_default_model
+from linknet.vision.foreground import filter_by_mask, foreground_mask
 
 split = sys.argv[1]
 lengths = [float(a) for a in sys.argv[2:]] or [0.0, 0.5]

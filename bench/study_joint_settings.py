@@ -14,12 +14,12 @@ from dataclasses import replace
 import numpy as np
 
 from linknet.config import load_config
-from linknet.data import cached_split, split_subsets
+from linknet.data.datasets import cached_split, split_subsets
+from linknet.data.labels import load_dataset
+from linknet.evaluation.metrics import average_precision, match_joints, match_radius, scoring_truth
 from linknet.fileio import load_grey
-from linknet.joints import train_joint_detector
-from linknet.labels import load_dataset
-from linknet.metrics import average_precision, match_joints, match_radius, scoring_truth
 from linknet.pipeline import detect_joints
+from linknet.vision.joints import train_joint_detector
 
 VARIANTS = {"base": {}, "rounds2": {"hard_negative_rounds": 2}, "hard120": {"hard_negatives_per_image": 120},
             "neg120": {"negatives_per_image": 120}, "ctx24": {"context_scales": (2.0, 4.0)},

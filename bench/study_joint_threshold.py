@@ -2,14 +2,19 @@
 
     python bench/study_joint_threshold.py textbook|sketch
 """
-import sys, numpy as np, torch
+import sys
+
+import numpy as np
+import torch
+
 from linknet.config import load_config
-from linknet.data import cached_split, split_subsets
-from linknet.labels import load_dataset
-from linknet.metrics import match_radius, match_joints, scoring_truth
-from linknet.foreground import foreground_mask, filter_by_mask
-from linknet.recognize import load_default_model
+from linknet.data.datasets import cached_split, split_subsets
+from linknet.data.labels import load_dataset
+from linknet.evaluation.metrics import match_joints, match_radius, scoring_truth
 from linknet.fileio import load_grey
+from linknet.interface.recognize import load_default_model
+from linknet.vision.foreground import filter_by_mask, foreground_mask
+
 split=sys.argv[1]
 cfg = load_config(f"configs/{split}.yaml"); samples = load_dataset(cached_split(split, cfg)); train, _ = split_subsets(split)
 model = load_default_model(split); det = model.joints; fg = model.config.foreground

@@ -2,15 +2,18 @@
 
     python bench/study_shipped_models.py textbook|sketch
 """
-import sys, time
+import sys
+import time
+
 import numpy as np
+
 from linknet.config import load_config
-from linknet.data import cached_split, split_subsets
-from linknet.labels import load_dataset
-from linknet.metrics import match_radius, scoring_truth, solution_correct, solvable
-from linknet.pipeline import recognize
-from linknet.recognize import load_default_model
+from linknet.data.datasets import cached_split, split_subsets
+from linknet.data.labels import load_dataset
+from linknet.evaluation.metrics import match_radius, scoring_truth, solution_correct, solvable
 from linknet.fileio import load_grey
+from linknet.interface.recognize import load_default_model
+from linknet.pipeline import recognize
 
 split = sys.argv[1]
 cfg = load_config(f"configs/{split}.yaml")

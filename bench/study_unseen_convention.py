@@ -16,12 +16,12 @@ from dataclasses import replace
 import numpy as np
 
 from linknet.config import load_config
-from linknet.data import cached_split, split_subsets
+from linknet.data.datasets import cached_split, split_subsets
+from linknet.data.labels import load_dataset
+from linknet.evaluation.metrics import average_precision, match_joints, match_radius, scoring_truth
 from linknet.fileio import load_grey
-from linknet.joints import train_joint_detector
-from linknet.labels import load_dataset
-from linknet.metrics import average_precision, match_joints, match_radius, scoring_truth
 from linknet.pipeline import detect_joints
+from linknet.vision.joints import train_joint_detector
 
 split, subset = sys.argv[1], sys.argv[2]
 n_train = int(sys.argv[3]) if len(sys.argv) > 3 else 30

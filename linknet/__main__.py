@@ -1,5 +1,5 @@
 import sys
 
-from linknet.cli import main
+from linknet.interface.cli import main
 
 sys.exit(main())

@@ -15,7 +15,7 @@ import numpy as np
 
 from linknet.errors import LinknetError
 from linknet.fileio import read_json
-from linknet.linkage import Linkage
+from linknet.mechanics.linkage import Linkage
 
 OBJECTIVE_NAMES = ("joint_likelihood", "connection_likelihood", "residual_joints",
                    "residual_connections", "feasibility")

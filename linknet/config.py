@@ -36,7 +36,7 @@ class DataConfig:
 
 @dataclass(frozen=True)
 class GeneratorConfig:
-    """Random valid 1-DOF mechanisms (see linknet.mechanisms)."""
+    """Random valid 1-DOF mechanisms (see linknet.mechanics.generator)."""
 
     width: int = 800
     height: int = 600
@@ -51,7 +51,7 @@ class GeneratorConfig:
 
 @dataclass(frozen=True)
 class RenderConfig:
-    """Drawing mechanisms as textbook figures and sketches (see linknet.render)."""
+    """Drawing mechanisms as textbook figures and sketches (see linknet.data.render)."""
 
     textbook_count: int = 135
     sketchers: int = 25
@@ -112,7 +112,7 @@ class ForegroundConfig:
 class BodyConfig:
     """Body detector g2 (section 5.2): svm4, svm2, the unsupervised dg / tg scores, or ours: svm6
     (svm4 plus the joint the pair's path passes) and svm7 (svm6 plus the straight segment's ink,
-    on a quadratic feature map); see linknet.bodies."""
+    on a quadratic feature map); see linknet.vision.bodies."""
 
     method: Literal["svm4", "svm2", "dg", "tg", "svm6", "svm7"] = "svm4"
     folds: int = 5
@@ -139,7 +139,7 @@ class OptimizerConfig:
     runs: int = 5
     min_joint_distance: float = 20.0
     # how the distinct solutions of the final front are ranked, and how ground pivots are
-    # inferred (see linknet.optimize.ORDERING_RULES / GROUND_RULES, chosen by measured top-1)
+    # inferred (see linknet.structure.optimize.ORDERING_RULES / GROUND_RULES, chosen by measured top-1)
     ordering: str = "feasibility_groundable_then_posterior"
     ground: str = "mobility_search"
 

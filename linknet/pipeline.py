@@ -33,8 +33,8 @@ class Model:
     """Trained joint and body detectors and the resolved config that made them."""
 
     config: Config
-    joints: "object"   # linknet.joints.JointDetector
-    bodies: "object"   # linknet.bodies.BodyDetector
+    joints: "object"   # linknet.vision.joints.JointDetector
+    bodies: "object"   # linknet.vision.bodies.BodyDetector
 
 
 @dataclass(eq=False)
@@ -42,7 +42,7 @@ class Recognition:
     """What the recognizer concludes for one image (in working-scale pixels)."""
 
     candidates: Candidates
-    result: "object"   # linknet.optimize.OptimizationResult
+    result: "object"   # linknet.structure.optimize.OptimizationResult
 
     @property
     def solutions(self):
@@ -51,7 +51,7 @@ class Recognition:
 
 def detect_joints(detector, grey: np.ndarray, config: Config, use_context: bool | None = None):
     """g1 then h1: joint candidates ``(K, 2)`` and confidences ``(K,)``."""
-    from linknet.foreground import filter_by_mask, foreground_mask
+    from linknet.vision.foreground import filter_by_mask, foreground_mask
 
     if use_context is None:
         use_context = config.joints.method == "csvm"
@@ -65,7 +65,7 @@ def detect_joints(detector, grey: np.ndarray, config: Config, use_context: bool 
 
 
 def train_joints(images, labels, config: Config, seed: int | None = None, progress: bool = False):
-    from linknet.joints import train_joint_detector
+    from linknet.vision.joints import train_joint_detector
 
     return train_joint_detector(images, labels, config.joints, config.features,
                                 seed=config.train.seed if seed is None else seed, progress=progress)
@@ -80,7 +80,7 @@ def fold_config(config: Config) -> Config:
 
 def train(images: list[np.ndarray], labels: list, config: Config, progress: bool = False) -> Model:
     """Fit g1 on every image, and g2 by stacked k-fold learning on out-of-fold joint detections."""
-    from linknet.bodies import body_training_options, train_body_detector
+    from linknet.vision.bodies import body_training_options, train_body_detector
 
     joints = train_joints(images, labels, config, progress=progress)
     folds = fold_config(config)
@@ -94,7 +94,7 @@ def train(images: list[np.ndarray], labels: list, config: Config, progress: bool
 
 def candidates(model: Model, grey: np.ndarray) -> Candidates:
     """g1, h1, g2, h2 on one grey working-scale image."""
-    from linknet.bodies import filter_unused_joints
+    from linknet.vision.bodies import filter_unused_joints
 
     xy, conf = detect_joints(model.joints, grey, model.config)
     scored = model.bodies.score(grey, xy, conf)
@@ -102,7 +102,7 @@ def candidates(model: Model, grey: np.ndarray) -> Candidates:
 
 
 def optimize_candidates(cands: Candidates, config: Config, seed: int = 0):
-    from linknet.optimize import optimize
+    from linknet.structure.optimize import optimize
 
     return optimize(cands, config.optimizer, seed=seed)
 
@@ -127,8 +127,8 @@ def save_model(model: Model, path: str | os.PathLike) -> Path:
 
 def load_model(path: str | os.PathLike) -> Model:
     """Load a checkpoint; anything that is not one, or one from another version, is a clear error."""
-    from linknet.bodies import BodyDetector
-    from linknet.joints import JointDetector
+    from linknet.vision.bodies import BodyDetector
+    from linknet.vision.joints import JointDetector
 
     path = Path(path)
     if not path.is_file():

@@ -14,14 +14,18 @@ import numpy as np
 import torch
 
 from linknet.config import Config, save_config
+from linknet.data.datasets import cached_split, split_subsets
+from linknet.data.labels import load_dataset
 from linknet.errors import LinknetError
+from linknet.evaluation.metrics import match_radius, scoring_truth
+from linknet.evaluation.protocol import body_record, detection_summary, joint_record
+from linknet.evaluation.report import add_pr_curve
 from linknet.fileio import load_grey
+from linknet.pipeline import candidates, save_model, train
 
 
 def load_training_data(config: Config, progress: bool = False):
     """(train samples, validation samples) of the configured split or user dataset."""
-    from linknet.data import cached_split, split_subsets
-    from linknet.labels import load_dataset
 
     if config.data.dataset:
         samples = load_dataset(config.data.dataset)
@@ -47,13 +51,9 @@ def load_training_data(config: Config, progress: bool = False):
 def validation_curves(model, samples, writer, step: int = 0) -> dict:
     """Joint and body APs on held-out samples, with their exact PR curves in TensorBoard.
 
-    Scored as the evaluation scores (:mod:`linknet.evaluation`): detections on extra points are
+    Scored as the evaluation scores (:mod:`linknet.evaluation.protocol`): detections on extra points are
     ignored, and missed true joints and edges count in the recall.
     """
-    from linknet.evaluation import body_record, detection_summary, joint_record
-    from linknet.metrics import match_radius, scoring_truth
-    from linknet.pipeline import candidates
-    from linknet.report import add_pr_curve
 
     joints, bodies = [], []
     for s in samples:
@@ -89,7 +89,6 @@ def _scalar_series(prefix: str, stats: dict):
 def run_training(config: Config, progress: bool = False) -> dict:
     from torch.utils.tensorboard import SummaryWriter
 
-    from linknet.pipeline import save_model, train
 
     if config.train.threads:
         torch.set_num_threads(config.train.threads)

@@ -12,7 +12,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from linknet.candidates import Candidates
-from linknet.linkage import Linkage
+from linknet.mechanics.linkage import Linkage
 
 BODY_COLOURS = [(230, 25, 75), (60, 180, 75), (0, 130, 200), (245, 130, 48), (145, 30, 180),
                 (70, 240, 240), (240, 50, 230), (128, 128, 0), (0, 128, 128), (170, 110, 40)]

@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from linknet.animate import animate_file, animate_linkage, motion_frames
 from linknet.candidates import Candidates, Solution, recognition_json
 from linknet.errors import LinknetError
-from linknet.export import dyad_order, to_pylinkage, to_pylinkage_script
-from linknet.kinematics import simulate
-from linknet.linkage import Linkage
+from linknet.mechanics.animate import animate_file, animate_linkage, motion_frames
+from linknet.mechanics.export import dyad_order, to_pylinkage, to_pylinkage_script
+from linknet.mechanics.kinematics import simulate
+from linknet.mechanics.linkage import Linkage
 
 CRANK_ROCKER = Linkage([[200, 400], [230, 330], [480, 250], [520, 400]], [(0, 1), (1, 2), (2, 3)], [0, 3])
 # Stephenson III: a ternary coupler driving a dyad hung on a second ground pivot.
@@ -128,7 +128,7 @@ def test_background_found_beside_the_json(tmp_path, monkeypatch):
 @pytest.mark.parametrize("family,seed", [("fourbar-crank-rocker", 3), ("watt1", 3), ("stephenson3", 1),
                                          ("jansen", 3)])
 def test_generated_mechanisms_keep_their_bar_lengths(family, seed):
-    from linknet.mechanisms import random_mechanism
+    from linknet.mechanics.generator import random_mechanism
 
     mech = random_mechanism(np.random.default_rng(seed), family=family, partial_prob=0.0, extra_point_prob=0.0)
     assert_moves_rigidly(simulate(mech.linkage, mech.crank))
@@ -149,7 +149,7 @@ def assert_moves_rigidly(motion):
 
 def test_pylinkage_moves_a_six_bar_on_linknet_branch():
     pytest.importorskip("pylinkage")
-    from linknet.mechanisms import random_mechanism
+    from linknet.mechanics.generator import random_mechanism
 
     mech = random_mechanism(np.random.default_rng(3), family="watt1", partial_prob=0.0, extra_point_prob=0.0)
     lk = mech.linkage

@@ -3,15 +3,25 @@ import io
 import numpy as np
 import pytest
 import torch
-
-from linknet.bodies import (BodyDetector, all_pairs, evaluate_bodies, filter_unused_joints,
-                            pair_features, pair_samples, pair_truth, quadratic_map,
-                            stacked_joint_detections, svm_dimension, train_body_detector)
-from linknet.candidates import Candidates
-from linknet.errors import LinknetError
-from linknet.labels import Label
-from linknet.linkage import Linkage
 from test_geodesic import draw_toy_linkage
+
+from linknet.candidates import Candidates
+from linknet.data.labels import Label
+from linknet.errors import LinknetError
+from linknet.mechanics.linkage import Linkage
+from linknet.vision.bodies import (
+    BodyDetector,
+    all_pairs,
+    evaluate_bodies,
+    filter_unused_joints,
+    pair_features,
+    pair_samples,
+    pair_truth,
+    quadratic_map,
+    stacked_joint_detections,
+    svm_dimension,
+    train_body_detector,
+)
 
 
 def toy_dataset(n: int, width: int = 320, height: int = 240, seed: int = 0):

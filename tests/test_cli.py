@@ -14,8 +14,8 @@ import torch
 from PIL import Image
 
 from linknet.candidates import Candidates, Solution, recognition_json
-from linknet.cli import main
-from linknet.linkage import Linkage
+from linknet.interface.cli import main
+from linknet.mechanics.linkage import Linkage
 
 
 def _png_header_only(path: Path, width: int, height: int) -> Path:
@@ -31,8 +31,8 @@ def _png_header_only(path: Path, width: int, height: int) -> Path:
 @pytest.fixture(scope="module")
 def figure():
     """A generated four-bar figure (800 x 600) and its linkage."""
-    from linknet.mechanisms import random_mechanism
-    from linknet.render import render
+    from linknet.data.render import render
+    from linknet.mechanics.generator import random_mechanism
 
     rng = np.random.default_rng(7)
     mech = random_mechanism(rng, family="fourbar-crank-rocker", partial_prob=0.0, extra_point_prob=0.0)
@@ -43,10 +43,10 @@ def figure():
 @pytest.fixture(scope="module")
 def untrained_checkpoint(tmp_path_factory):
     """A real checkpoint of an untrained model: loads, finds nothing (for input-handling tests)."""
-    from linknet.bodies import BodyDetector
     from linknet.config import load_config
-    from linknet.joints import build_joint_detector
     from linknet.pipeline import Model, save_model
+    from linknet.vision.bodies import BodyDetector
+    from linknet.vision.joints import build_joint_detector
 
     cfg = load_config(overrides={"optimizer.runs": 1})
     model = Model(cfg, build_joint_detector(cfg.joints, cfg.features), BodyDetector("dg"))
@@ -203,7 +203,7 @@ def _recognition_file(folder: Path, linkage: Linkage, name: str) -> Path:
 
 def test_animate_and_export_commands(tmp_path, capsys):
     pytest.importorskip("pylinkage")
-    from linknet.mechanisms import random_mechanism
+    from linknet.mechanics.generator import random_mechanism
 
     watt = random_mechanism(np.random.default_rng(3), family="watt1", partial_prob=0.0, extra_point_prob=0.0)
     rec = _recognition_file(tmp_path, watt.linkage, "watt")

@@ -6,10 +6,17 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from linknet.constraints import (
-    CliqueTable, GraphConstraintEvaluator, NaiveConstraintEvaluator, clique_matrices, connected,
-    graph_theoretic_constraints, naive_constraints, zero_dof_vector)
-from linknet.linkage import Linkage
+from linknet.mechanics.linkage import Linkage
+from linknet.structure.constraints import (
+    CliqueTable,
+    GraphConstraintEvaluator,
+    NaiveConstraintEvaluator,
+    clique_matrices,
+    connected,
+    graph_theoretic_constraints,
+    naive_constraints,
+    zero_dof_vector,
+)
 
 
 def _lk(points, edges, ground, scale=4.0, offset=(400.0, 300.0)):
@@ -90,9 +97,9 @@ def test_textbook_mechanisms_satisfy_all_constraints(name):
 
 
 def test_data_engine_mechanisms_satisfy_all_constraints():
-    mech = pytest.importorskip("linknet.mechanisms")
+    mech = pytest.importorskip("linknet.mechanics.generator")
     if not hasattr(mech, "random_mechanism"):
-        pytest.skip("linknet.mechanisms has no random_mechanism yet")
+        pytest.skip("linknet.mechanics.generator has no random_mechanism yet")
     rng = np.random.default_rng(0)
     families = getattr(mech, "FAMILIES", (None,))
     for k in range(3 * len(families)):

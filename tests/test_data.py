@@ -1,4 +1,4 @@
-"""Tests of linknet.data: split plans, SPEC output, determinism, the cache."""
+"""Tests of linknet.data.datasets: split plans, SPEC output, determinism, the cache."""
 
 import dataclasses
 import os
@@ -6,12 +6,12 @@ import os
 import numpy as np
 import pytest
 
-from linknet.config import Config, RenderConfig, DataConfig, GeneratorConfig
-from linknet.data import cached_split, generate_split, split_plan, split_subsets
+from linknet.config import Config, DataConfig, GeneratorConfig, RenderConfig
+from linknet.data.datasets import cached_split, generate_split, split_plan, split_subsets
+from linknet.data.labels import load_dataset, read_label
+from linknet.data.render import FAMILIES, SKETCHERS, TEST_FAMILIES, TEST_SKETCHERS
 from linknet.errors import LinknetError
 from linknet.fileio import load_rgb
-from linknet.labels import load_dataset, read_label
-from linknet.render import FAMILIES, SKETCHERS, TEST_FAMILIES, TEST_SKETCHERS
 
 
 def test_split_sizes_and_subsets():
@@ -94,7 +94,7 @@ def test_cached_split_regenerates_only_on_config_change(tmp_path):
 def test_generated_mechanisms_are_drawn_on_their_labels(split, indices):
     from test_render import assert_labels_on_ink
 
-    from linknet.data import make_sample
+    from linknet.data.datasets import make_sample
 
     config = Config()
     plan = split_plan(split, config)

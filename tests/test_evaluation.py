@@ -7,16 +7,22 @@ import numpy as np
 import pytest
 
 from linknet.candidates import Candidates, Solution
+from linknet.data.labels import Label, Sample, load_dataset, write_label
 from linknet.errors import LinknetError
-from linknet.evaluation import (
-    CONDITIONS, RESULT_KEYS, accumulate_seconds, evaluate_dataset, evaluate_image, optimization_summary,
-    parse_conditions, split_results,
+from linknet.evaluation.metrics import scoring_truth
+from linknet.evaluation.protocol import (
+    CONDITIONS,
+    RESULT_KEYS,
+    accumulate_seconds,
+    evaluate_dataset,
+    evaluate_image,
+    optimization_summary,
+    parse_conditions,
+    split_results,
 )
+from linknet.evaluation.report import add_pr_curve, write_dataset_report, write_split_report, write_tensorboard
 from linknet.fileio import save_image
-from linknet.labels import Label, Sample, load_dataset, write_label
-from linknet.linkage import Linkage
-from linknet.metrics import scoring_truth
-from linknet.report import add_pr_curve, write_dataset_report, write_split_report, write_tensorboard
+from linknet.mechanics.linkage import Linkage
 
 FOURBAR = Linkage([[100, 400], [150, 200], [400, 180], [450, 400]], [(0, 1), (1, 2), (2, 3)], [0, 3])
 
@@ -291,7 +297,7 @@ def test_evaluate_image_maps_working_scale_to_label_pixels(tmp_path):
 
 
 def test_cache_key_guards_against_mixed_settings(tmp_path):
-    from linknet.evaluation import check_cache_key
+    from linknet.evaluation.protocol import check_cache_key
 
     check_cache_key(tmp_path, {"ground_ground_edges": "keep", "seed": 0})
     check_cache_key(tmp_path, {"ground_ground_edges": "keep", "seed": 0})  # same settings: resume

@@ -6,8 +6,14 @@ import torch
 from PIL import Image, ImageDraw
 from skimage.feature import hog
 
-from linknet.features import (HOG, blocks_from_votes, descriptor_length, hog_map, orientation_votes,
-                              window_descriptors)
+from linknet.vision.features import (
+    HOG,
+    blocks_from_votes,
+    descriptor_length,
+    hog_map,
+    orientation_votes,
+    window_descriptors,
+)
 
 
 def drawing(size=64, seed=0, horizontal_only=False):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from PIL import Image, ImageDraw
 
-from linknet.foreground import filter_by_mask, foreground_mask, saturate_grey_levels, sobel_edges
+from linknet.vision.foreground import filter_by_mask, foreground_mask, saturate_grey_levels, sobel_edges
 
 
 def figure(width=400, height=300, text=True, joints=((150, 120), (250, 110), (270, 190), (140, 200)),
@@ -109,7 +109,7 @@ def test_rules_no_longer_join_a_second_drawing_to_the_figure():
 
 
 def test_rule_lines_are_the_long_rows_and_columns_only():
-    from linknet.foreground import rule_lines
+    from linknet.vision.foreground import rule_lines
 
     grey, _ = figure(text=False)
     assert not rule_lines(sobel_edges(grey)).any()  # a drawing's own bars are no rules

@@ -4,8 +4,13 @@ import numpy as np
 import pytest
 from PIL import Image, ImageDraw
 
-from linknet.geodesic import (INTENSITY_FLOOR, geodesic_features, geodesic_features_reference,
-                              octile_distance, segment_ink)
+from linknet.vision.geodesic import (
+    INTENSITY_FLOOR,
+    geodesic_features,
+    geodesic_features_reference,
+    octile_distance,
+    segment_ink,
+)
 
 
 def draw_toy_linkage(seed: int, width: int = 400, height: int = 300, false_joints: int = 4):

@@ -9,13 +9,19 @@ import torch.nn.functional as F
 from PIL import Image, ImageDraw
 
 from linknet.config import FeatureConfig, JointConfig
+from linknet.data.labels import Label
 from linknet.errors import LinknetError
-from linknet.features import hog_map
-from linknet.joints import (JointDetector, augment, fit_linear_svm, fit_logistic, non_maximum_suppression,
-                            train_joint_detector)
-from linknet.labels import Label
-from linknet.linkage import Linkage
-from linknet.metrics import average_precision, match_joints
+from linknet.evaluation.metrics import average_precision, match_joints
+from linknet.mechanics.linkage import Linkage
+from linknet.vision.features import hog_map
+from linknet.vision.joints import (
+    JointDetector,
+    augment,
+    fit_linear_svm,
+    fit_logistic,
+    non_maximum_suppression,
+    train_joint_detector,
+)
 
 
 def toy_drawing(rng, width=320, height=240, n=4):
@@ -82,7 +88,7 @@ def test_factored_convolution_equals_dilated_conv2d():
     det = random_detector(stride=4)
     votes = det.votes(grey)
     coarse = det.coarse_heatmap(votes, 150, 200)
-    from linknet.features import blocks_from_votes
+    from linknet.vision.features import blocks_from_votes
     top = det.pad - 32
     region = votes[:, :, top:top + (coarse.shape[0] - 1) * 4 + 64, top:top + (coarse.shape[1] - 1) * 4 + 64]
     blocks = blocks_from_votes(region, 8, 2, 4)
@@ -100,7 +106,7 @@ def test_heatmap_is_bilinear_between_grid_pixels():
 def test_votes_of_the_white_padding_are_zero():
     grey, _ = toy_drawing(np.random.default_rng(6), 100, 90, n=2)
     det = JointDetector("csvm")
-    from linknet.features import orientation_votes
+    from linknet.vision.features import orientation_votes
     votes = det.votes(grey)
     assert votes.shape[-2:] == (90 + 2 * det.pad + det.stride, 100 + 2 * det.pad + det.stride)
     torch.testing.assert_close(votes[..., : 90 + 2 * det.pad, : 100 + 2 * det.pad],
@@ -227,7 +233,7 @@ def test_training_is_deterministic():
 
 
 def test_rescaled_copies_carry_their_labels():
-    from linknet.joints import rescaled_copies
+    from linknet.vision.joints import rescaled_copies
 
     rng = np.random.default_rng(2)
     grey, label = toy_drawing(rng)

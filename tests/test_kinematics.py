@@ -3,9 +3,8 @@ import pytest
 from scipy.optimize import least_squares
 
 from linknet.errors import LinknetError
-from linknet.kinematics import (LoopClosure, crank_candidates, kinematic_dof, simulate,
-                                solve_pose)
-from linknet.linkage import Linkage
+from linknet.mechanics.kinematics import LoopClosure, crank_candidates, kinematic_dof, simulate, solve_pose
+from linknet.mechanics.linkage import Linkage
 
 
 def circle_point(p, r1, q, r2, side=1.0):

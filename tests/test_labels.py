@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from linknet.data.labels import import_labelme, load_dataset, parse_label, read_label, write_label
 from linknet.errors import LinknetError
 from linknet.fileio import load_grey
-from linknet.labels import import_labelme, load_dataset, parse_label, read_label, write_label
 
 REALWORLD = Path(__file__).resolve().parents[2] / "shared" / "realworld"
 

@@ -1,6 +1,6 @@
 import numpy as np
 
-from linknet.linkage import Linkage, clique_matrix
+from linknet.mechanics.linkage import Linkage, clique_matrix
 
 
 def four_bar():

@@ -6,9 +6,9 @@ import pytest
 
 from linknet.config import GeneratorConfig
 from linknet.errors import LinknetError
-from linknet.kinematics import kinematic_dof, simulate, solve_pose
-from linknet.linkage import Linkage, clique_matrix
-from linknet.mechanisms import FAMILIES, FOURBAR_CLASSES, build, random_mechanism
+from linknet.mechanics.generator import FAMILIES, FOURBAR_CLASSES, build, random_mechanism
+from linknet.mechanics.kinematics import kinematic_dof, simulate, solve_pose
+from linknet.mechanics.linkage import Linkage, clique_matrix
 
 SEEDS = range(6)
 W, H, MIN_DIST, MARGIN = 800, 600, 24.0, 40.0

@@ -7,13 +7,25 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from linknet.candidates import Candidates
-from linknet.labels import parse_label
-from linknet.linkage import Linkage
-from linknet.metrics import (
-    IGNORED, Truth, average_precision, correction_steps, ignored_edges, manual_steps,
-    match_edges, match_joints, match_radius, mean_average_precision, pr_curve, scoring_truth,
-    solution_correct, solvable, user_effort_ratio,
+from linknet.data.labels import parse_label
+from linknet.evaluation.metrics import (
+    IGNORED,
+    Truth,
+    average_precision,
+    correction_steps,
+    ignored_edges,
+    manual_steps,
+    match_edges,
+    match_joints,
+    match_radius,
+    mean_average_precision,
+    pr_curve,
+    scoring_truth,
+    solution_correct,
+    solvable,
+    user_effort_ratio,
 )
+from linknet.mechanics.linkage import Linkage
 
 R = 20.0
 

@@ -3,17 +3,32 @@ import itertools
 
 import numpy as np
 import pytest
+from test_constraints import MECHANISMS, four_bar
 
 from linknet.candidates import OBJECTIVE_NAMES, Candidates
 from linknet.config import OptimizerConfig
-from linknet.constraints import graph_theoretic_constraints
-from linknet.linkage import Linkage
-from linknet.optimize import (
-    EMPTY_OBJECTIVES, NSGA2Parameters, StructureProblem, candidate_edges, distinct_solutions, edge_gene,
-    genotype_length, infer_ground, noisy_candidates, normalised_confidence, optimize,
-    order_solutions, rank_and_crowding, run_fast_nsga2, run_seeds, solution_rank,
-    tournament_winners, unique_rows)
-from test_constraints import MECHANISMS, four_bar
+from linknet.mechanics.linkage import Linkage
+from linknet.structure.constraints import graph_theoretic_constraints
+from linknet.structure.optimize import (
+    EMPTY_OBJECTIVES,
+    NSGA2Parameters,
+    StructureProblem,
+    candidate_edges,
+    distinct_solutions,
+    edge_gene,
+    genotype_length,
+    infer_ground,
+    noisy_candidates,
+    normalised_confidence,
+    optimize,
+    order_solutions,
+    rank_and_crowding,
+    run_fast_nsga2,
+    run_seeds,
+    solution_rank,
+    tournament_winners,
+    unique_rows,
+)
 
 SMALL = OptimizerConfig(population_factor=40, generations=12, runs=2)
 
@@ -169,8 +184,8 @@ def test_ordering_puts_feasible_first_then_lowest_sum():
 
 
 def test_posterior_ordering_prefers_the_four_bar_to_one_with_a_hung_dyad():
-    from linknet.constraints import graph_theoretic_constraints as gtc
-    from linknet.optimize import evidence_of
+    from linknet.structure.constraints import graph_theoretic_constraints as gtc
+    from linknet.structure.optimize import evidence_of
 
     lk = four_bar()
     # a dyad 2-4-5 hung on the coupler joint and a new pivot: still one DOF, still feasible
@@ -260,12 +275,12 @@ def test_bad_config_is_a_user_error(field, value):
 
 
 def test_true_mechanisms_are_groundable_and_a_missing_plate_edge_is_not():
-    from linknet.optimize import groundable
+    from linknet.structure.optimize import groundable
 
     for name, make in MECHANISMS.items():
         lk = make()
         assert groundable(lk.num_joints, lk.bodies), name
-    mech = pytest.importorskip("linknet.mechanisms")
+    mech = pytest.importorskip("linknet.mechanics.generator")
     if hasattr(mech, "random_mechanism"):
         rng = np.random.default_rng(3)
         for family in mech.FAMILIES:
@@ -278,8 +293,12 @@ def test_true_mechanisms_are_groundable_and_a_missing_plate_edge_is_not():
 
 
 def test_evidence_scores_and_their_reconstruction():
-    from linknet.optimize import (above_average_evidence, evidence_of, front_evidence,
-                                  hypothesis_log_likelihood)
+    from linknet.structure.optimize import (
+        above_average_evidence,
+        evidence_of,
+        front_evidence,
+        hypothesis_log_likelihood,
+    )
 
     c = clean_four_bar()
     res = optimize(c, SMALL, seed=1)

@@ -2,11 +2,11 @@ import numpy as np
 import pytest
 import torch
 
-from linknet.bodies import BodyDetector
 from linknet.config import load_config
 from linknet.errors import LinknetError
-from linknet.joints import build_joint_detector
 from linknet.pipeline import Model, load_model, save_model
+from linknet.vision.bodies import BodyDetector
+from linknet.vision.joints import build_joint_detector
 
 
 def _model():

@@ -1,4 +1,4 @@
-"""linknet.recognize: users' images of any mode and size in, input-pixel coordinates out; the
+"""linknet.interface.recognize: users' images of any mode and size in, input-pixel coordinates out; the
 shipped models on generated figures and sketches."""
 
 import json
@@ -10,8 +10,15 @@ from PIL import Image
 
 from linknet.errors import LinknetError
 from linknet.fileio import load_grey
-from linknet.recognize import (MODELS_DIR, PreparedImage, load_default_model, prepare_image,
-                               recognize_file, shipped_checkpoint, with_optimizer)
+from linknet.interface.recognize import (
+    MODELS_DIR,
+    PreparedImage,
+    load_default_model,
+    prepare_image,
+    recognize_file,
+    shipped_checkpoint,
+    with_optimizer,
+)
 
 TEXTBOOK = MODELS_DIR / "textbook.pt"
 SKETCH = MODELS_DIR / "sketch.pt"
@@ -19,8 +26,8 @@ SKETCH = MODELS_DIR / "sketch.pt"
 
 def _drawing(seed=0, family="fourbar-crank-rocker", style="capsule_classic"):
     """A generated figure: (RGB uint8 800 x 600, its linkage)."""
-    from linknet.mechanisms import random_mechanism
-    from linknet.render import render
+    from linknet.data.render import render
+    from linknet.mechanics.generator import random_mechanism
 
     rng = np.random.default_rng(seed)
     mech = random_mechanism(rng, family=family, partial_prob=0.0, extra_point_prob=0.0)
@@ -109,10 +116,10 @@ def test_too_small_or_thin_images_are_refused(tmp_path):
 
 
 def test_optimizer_settings_change_and_are_validated():
-    from linknet.bodies import BodyDetector
     from linknet.config import load_config
-    from linknet.joints import build_joint_detector
     from linknet.pipeline import Model
+    from linknet.vision.bodies import BodyDetector
+    from linknet.vision.joints import build_joint_detector
 
     cfg = load_config()
     model = Model(cfg, build_joint_detector(cfg.joints, cfg.features), BodyDetector("dg"))
@@ -128,7 +135,7 @@ def test_optimizer_settings_change_and_are_validated():
 def test_unknown_style_and_missing_shipped_model(monkeypatch, tmp_path):
     with pytest.raises(LinknetError, match="unknown style 'photo'"):
         shipped_checkpoint("photo")
-    monkeypatch.setattr("linknet.recognize.MODELS_DIR", tmp_path)
+    monkeypatch.setattr("linknet.interface.recognize.MODELS_DIR", tmp_path)
     with pytest.raises(LinknetError, match="sketch.pt: the shipped sketch model is missing"):
         load_default_model("sketch")
 
@@ -145,8 +152,8 @@ def _shipped(path: Path):
 
 def _generated(family: str, seed: int, style: str):
     """A generated figure, seeded as linknet/examples/make_examples.py seeds its examples."""
-    from linknet.mechanisms import random_mechanism
-    from linknet.render import render
+    from linknet.data.render import render
+    from linknet.mechanics.generator import random_mechanism
 
     rng = np.random.default_rng([seed, 6])
     mech = random_mechanism(rng, family=family, partial_prob=0.0, extra_point_prob=0.0)
@@ -154,7 +161,7 @@ def _generated(family: str, seed: int, style: str):
 
 
 def _correct_rank(solutions, linkage, width=800, height=600):
-    from linknet.metrics import match_radius, solution_correct
+    from linknet.evaluation.metrics import match_radius, solution_correct
 
     radius = match_radius(width, height)
     return next((k for k, s in enumerate(solutions, 1) if solution_correct(s.linkage, linkage, radius)), None)
@@ -163,10 +170,10 @@ def _correct_rank(solutions, linkage, width=800, height=600):
 @pytest.mark.parametrize("name,style", [pytest.param("fourbar", "textbook", marks=_shipped(TEXTBOOK)),
                                         pytest.param("sketch", "sketch", marks=_shipped(SKETCH))])
 def test_shipped_model_recognizes_its_bundled_example(tmp_path, name, style):
-    from linknet.kinematics import simulate
-    from linknet.labels import read_label
-
     from test_animate import assert_moves_rigidly
+
+    from linknet.data.labels import read_label
+    from linknet.mechanics.kinematics import simulate
 
     label = read_label(EXAMPLES / "labels" / f"{name}.json")
     result = recognize_file(load_default_model(style), EXAMPLES / f"{name}.png", tmp_path)
@@ -179,10 +186,9 @@ def test_shipped_model_recognizes_its_bundled_example(tmp_path, name, style):
 def test_shipped_model_joints_land_on_resized_copies(tmp_path):
     """The JSON's joints are the input's pixels: candidates found on a 2.5x and a 0.6x copy of a
     generated figure match its joints scaled (within 2 % of the copy's diagonal)."""
-    from linknet.metrics import match_radius, solvable
+    from linknet.evaluation.metrics import match_radius, solvable
+    from linknet.interface.recognize import candidates_to_input
     from linknet.pipeline import candidates
-
-    from linknet.recognize import candidates_to_input
 
     model = load_default_model("textbook")
     _, r = _generated("fourbar-crank-rocker", 3, "capsule_classic")
@@ -210,9 +216,9 @@ def test_shipped_model_on_a_six_bar_and_a_jansen_leg(tmp_path, family, seed):
     are in the issue's report), so the motion is tested on the true mechanism where it is among
     the solutions, and on the labelled one where it is not: either way every bar keeps its length
     over the whole motion."""
-    from linknet.kinematics import simulate
-
     from test_animate import assert_moves_rigidly
+
+    from linknet.mechanics.kinematics import simulate
 
     mech, r = _generated(family, seed, "capsule_classic")
     Image.fromarray(r.image).save(tmp_path / f"{family}.png")

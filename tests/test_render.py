@@ -1,14 +1,13 @@
-"""Tests of linknet.render: every style draws every labelled joint on ink, exactly repeatable."""
+"""Tests of linknet.data.render: every style draws every labelled joint on ink, exactly repeatable."""
 
 import numpy as np
 import pytest
 
-from linknet.linkage import Linkage
-from linknet.mechanisms import Mechanism
-from linknet.render import (FAMILIES, SKETCHERS, TEST_FAMILIES, TEST_SKETCHERS, render, style_kind)
-from linknet.render import effects
-from linknet.render.primitives import Canvas, convex_hull, homography_points, rounded_outline
-from linknet.render.styles import sample_style, sketcher
+from linknet.data.render import FAMILIES, SKETCHERS, TEST_FAMILIES, TEST_SKETCHERS, effects, render, style_kind
+from linknet.data.render.primitives import Canvas, convex_hull, homography_points, rounded_outline
+from linknet.data.render.styles import sample_style, sketcher
+from linknet.mechanics.generator import Mechanism
+from linknet.mechanics.linkage import Linkage
 
 
 def fourbar() -> Mechanism:
@@ -92,16 +91,16 @@ def test_every_style_draws_every_joint_on_ink(style):
 def test_pins_are_drawn_exactly_at_the_labels(style, monkeypatch):
     """Every labelled joint and tracer point gets a pin marker centred on it (before any warp,
     whose label mapping is tested on its own below), and nothing else of the mechanism does."""
-    import linknet.render.textbook as textbook
+    import linknet.data.render.figure as figure
 
     centres = []
-    real = textbook.draw_pin
+    real = figure.draw_pin
 
     def recording(pen, c, *args, **kwargs):
         centres.append(np.asarray(c, float))
         return real(pen, c, *args, **kwargs)
 
-    monkeypatch.setattr(textbook, "draw_pin", recording)
+    monkeypatch.setattr(figure, "draw_pin", recording)
     mech = sixbar()
     mech = Mechanism(mech.linkage, mech.family, mech.crank, np.array([[600.0, 200.0]]), ((4, 5),), mech.partial)
     render(mech, style, np.random.default_rng(11))
@@ -116,7 +115,7 @@ def test_pins_are_drawn_exactly_at_the_labels(style, monkeypatch):
 def test_frame_links_are_drawn_and_labelled():
     from dataclasses import replace
 
-    import linknet.render.textbook as textbook
+    import linknet.data.render.textbook as textbook
 
     style = replace(sample_style("stick_diagram", np.random.default_rng(0)), frame_link_prob=1.0)
     mech = sixbar()

@@ -1,14 +1,14 @@
-"""Tests of linknet.show: the contact sheet of a dataset with its labels drawn over."""
+"""Tests of linknet.data.sheets: the contact sheet of a dataset with its labels drawn over."""
 
 import numpy as np
 import pytest
 from PIL import Image
 
 from linknet.config import Config, RenderConfig
-from linknet.data import generate_split
+from linknet.data.datasets import generate_split
+from linknet.data.labels import load_dataset
+from linknet.data.sheets import EDGE, GROUND, JOINT, contact_sheet, overlay
 from linknet.errors import LinknetError
-from linknet.labels import load_dataset
-from linknet.show import EDGE, GROUND, JOINT, contact_sheet, overlay
 
 
 def test_contact_sheet_and_overlay(tmp_path):

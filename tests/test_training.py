@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 
 from linknet.config import load_config
-from linknet.data import generate_split
-from linknet.labels import load_dataset
+from linknet.data.datasets import generate_split
+from linknet.data.labels import load_dataset
 from linknet.pipeline import load_model
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,7 +1,7 @@
 import numpy as np
 
 from linknet.candidates import Candidates
-from linknet.linkage import Linkage
+from linknet.mechanics.linkage import Linkage
 from linknet.viz import draw_candidates, draw_linkage, heatmap_overlay, side_by_side
 
 

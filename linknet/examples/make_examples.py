@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from linknet.labels import Label, write_label
-from linknet.mechanisms import random_mechanism
-from linknet.render import render, style_kind
+from linknet.data.labels import Label, write_label
+from linknet.data.render import render, style_kind
+from linknet.mechanics.generator import random_mechanism
 
 HERE = Path(__file__).resolve().parent
 

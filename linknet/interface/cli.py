@@ -16,7 +16,7 @@ from linknet.errors import LinknetError
 
 def _cmd_generate(args) -> int:
     from linknet.config import load_config
-    from linknet.data import generate_split
+    from linknet.data.datasets import generate_split
 
     config = load_config(args.config)
     out = generate_split(args.split, args.out, config, count=args.count, seed=args.seed, progress=True)
@@ -25,7 +25,7 @@ def _cmd_generate(args) -> int:
 
 
 def _cmd_show(args) -> int:
-    from linknet.show import contact_sheet
+    from linknet.data.sheets import contact_sheet
 
     out = contact_sheet(args.dataset, args.out, columns=args.columns, limit=args.limit,
                         per_subset=args.per_subset)
@@ -36,7 +36,7 @@ def _cmd_show(args) -> int:
 def _cmd_import_labelme(args) -> int:
     import shutil
 
-    from linknet.labels import import_labelme, write_label
+    from linknet.data.labels import import_labelme, write_label
 
     out = Path(args.out)
     (out / "images").mkdir(parents=True, exist_ok=True)
@@ -71,9 +71,9 @@ def _recognize_settings(items: list[str]) -> dict:
 def _cmd_recognize(args) -> int:
     from tqdm import tqdm
 
-    from linknet.animate import animate_linkage, parse_crank
+    from linknet.interface.recognize import load_default_model, recognize_file, with_optimizer
+    from linknet.mechanics.animate import animate_linkage, parse_crank
     from linknet.pipeline import load_model
-    from linknet.recognize import load_default_model, recognize_file, with_optimizer
 
     crank = parse_crank(args.crank, "--crank")
     settings = _recognize_settings(args.set)
@@ -111,7 +111,7 @@ def _cmd_recognize(args) -> int:
 
 
 def _cmd_animate(args) -> int:
-    from linknet.animate import animate_file
+    from linknet.mechanics.animate import animate_file
 
     failed = 0
     for path in args.files:
@@ -129,13 +129,13 @@ def _cmd_animate(args) -> int:
 
 def _cmd_export(args) -> int:
     from linknet.candidates import read_recognition
-    from linknet.export import to_pylinkage_script
     from linknet.fileio import atomic_write_bytes
+    from linknet.mechanics.export import to_pylinkage_script
 
     _, _, solutions = read_recognition(args.file)
     if not 1 <= args.rank <= len(solutions):
         raise LinknetError(f"has {len(solutions)} solutions, no rank {args.rank}", args.file)
-    from linknet.animate import parse_crank
+    from linknet.mechanics.animate import parse_crank
 
     script = to_pylinkage_script(solutions[args.rank - 1].linkage, crank=parse_crank(args.crank, args.file),
                                  source=args.file)

@@ -11,7 +11,7 @@ The stages, in the paper's order:
 3. Objectives (5.3.2), all minimised: ``f1 = -joint_likelihood`` (Eq. 5), ``f2 =
    -connection_likelihood`` (Eq. 6), ``f3 = residual_joints``, ``f4 = residual_connections`` (mean
    confidence of the candidates left unused; 0 when none is left), ``f5 = -feasibility`` (the
-   fraction of the four mechanical constraints of :mod:`linknet.constraints` satisfied). An
+   fraction of the four mechanical constraints of :mod:`linknet.structure.constraints` satisfied). An
    individual with no counted edge gets the worst value of every objective (0, 0, 1, 1, 0), so it
    is weakly dominated by every other individual and never preferred.
 4. NSGA-II with the parameters of Table 2 (population 200 N, as many offspring, 20 generations,
@@ -46,9 +46,9 @@ import numpy as np
 
 from linknet.candidates import OBJECTIVE_NAMES, Candidates, Solution
 from linknet.config import OptimizerConfig
-from linknet.constraints import GraphConstraintEvaluator, NaiveConstraintEvaluator, clique_matrices
 from linknet.errors import LinknetError
-from linknet.linkage import Linkage
+from linknet.mechanics.linkage import Linkage
+from linknet.structure.constraints import GraphConstraintEvaluator, NaiveConstraintEvaluator, clique_matrices
 
 # ---------------------------------------------------------------------------------------------
 # 1-3. Genotype, masking, objectives
@@ -554,7 +554,7 @@ def infer_ground(joints, edges, rule: str = DEFAULT_GROUND, max_sets: int = 64) 
     (:func:`required_ground_pivots`). When the free ends number exactly g they are the pivots.
     Otherwise the sets of g joints that contain every free end (or, with more free ends than g,
     consist of free ends) are tried, keeping those with no body pinned at two pivots and one
-    numerical degree of freedom at the drawn pose (:func:`linknet.kinematics.kinematic_dof`),
+    numerical degree of freedom at the drawn pose (:func:`linknet.mechanics.kinematics.kinematic_dof`),
     the lowest in the image first; this finds pivots shared by two moving bodies (Jansen's fixed
     pivot, a dyad hung on an existing pivot), which the single-clique rule misses. Without a
     qualifying set it falls back to ``single_clique_or_frame_body``.
@@ -591,7 +591,7 @@ def infer_ground(joints, edges, rule: str = DEFAULT_GROUND, max_sets: int = 64) 
 def _mobility_search(joints, edges, m, single, g, max_sets):
     import itertools
 
-    from linknet.kinematics import kinematic_dof
+    from linknet.mechanics.kinematics import kinematic_dof
 
     in_body = [int(v) for v in np.flatnonzero(m.C.sum(axis=1) > 0)]
     if g > len(single):

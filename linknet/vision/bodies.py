@@ -1,7 +1,7 @@
 """Body detection g2 and the unused-joint filter h2 (section 5.2 of the paper).
 
 Rigid bodies are not searched for with a window detector: every pair of candidate joints is
-scored from the normalized geodesic time and distance between them (:mod:`linknet.geodesic`)
+scored from the normalized geodesic time and distance between them (:mod:`linknet.vision.geodesic`)
 and, for SVM4, the two joint confidences. The four methods of Table 1:
 
 * ``svm4``: a soft linear SVM on ``(t_g, d_g, min confidence, max confidence)``;
@@ -11,7 +11,7 @@ and, for SVM4, the two joint confidences. The four methods of Table 1:
   of neighbouring bodies are joined by a cheap, nearly straight ink path through the joint the
   bodies share, which SVM4 cannot tell from a body of its own;
 * ``svm7`` (ours): SVM6's features plus the ink of a corridor along the pair's straight segment
-  (:func:`linknet.geodesic.segment_ink`), through a degree-2 polynomial map (the features, their
+  (:func:`linknet.vision.geodesic.segment_ink`), through a degree-2 polynomial map (the features, their
   squares and their pairwise products) before the linear SVM: whether a long cheap path means
   one body depends on how straight it is and whether it passes a joint, an interaction no
   hyperplane in the raw features can draw;
@@ -39,13 +39,21 @@ from typing import Callable, Protocol
 
 import numpy as np
 import torch
+from tqdm import tqdm
 
 from linknet.candidates import Candidates
 from linknet.errors import LinknetError
-from linknet.geodesic import INTENSITY_FLOOR, geodesic_features, segment_ink
-from linknet.joints import fit_linear_svm
-from linknet.metrics import (IGNORED, average_precision, match_edges, match_joints, match_radius,
-                             mean_average_precision, scoring_truth)
+from linknet.evaluation.metrics import (
+    IGNORED,
+    average_precision,
+    match_edges,
+    match_joints,
+    match_radius,
+    mean_average_precision,
+    scoring_truth,
+)
+from linknet.vision.geodesic import geodesic_features, segment_ink
+from linknet.vision.joints import fit_linear_svm
 
 METHODS = ("svm4", "svm2", "dg", "tg", "svm6", "svm7")
 SUPERVISED = ("svm4", "svm2", "svm6", "svm7")
@@ -103,7 +111,7 @@ def pair_features(time: np.ndarray, distance: np.ndarray, joint_confidence: np.n
 
     Args:
         time: ``(K, K)`` normalized geodesic time. distance: ``(K, K)`` normalized geodesic
-            distance (:func:`linknet.geodesic.geodesic_features`).
+            distance (:func:`linknet.vision.geodesic.geodesic_features`).
         joint_confidence: ``(K,)`` the joint detector's confidences.
         method: ``svm4`` (t_g, d_g, min conf, max conf), ``svm2`` (t_g, d_g), ``dg`` (d_g),
             ``tg`` (t_g), ``svm6`` (SVM4's, passes a joint, the strongest passed joint's
@@ -111,7 +119,7 @@ def pair_features(time: np.ndarray, distance: np.ndarray, joint_confidence: np.n
         through: ``(K, K, K)`` which joints each pair's path passes (``svm6``, ``svm7``; the
             third output of ``geodesic_features(..., through=True)``).
         segment: ``(K, K)`` the ink of a corridor along each pair's straight segment (``svm7``;
-            :func:`linknet.geodesic.segment_ink`).
+            :func:`linknet.vision.geodesic.segment_ink`).
 
     Returns:
         ``(P, F)`` float64, ``P = K (K - 1) / 2``, ``F`` = 4, 2, 1, 1, 6, 7 (the raw features;
@@ -166,7 +174,7 @@ class BodyDetector:
         bias: the hyperplane offset (SVMs only).
         mean, std: ``(F,)`` the feature standardisation learned on the training pairs.
         dg_threshold, tg_threshold: the fixed thresholds of the unsupervised scores.
-        geodesic: keyword arguments of :func:`~linknet.geodesic.geodesic_features`
+        geodesic: keyword arguments of :func:`~linknet.vision.geodesic.geodesic_features`
             (``scale``, ``intensity_floor``, ``paper_white``).
 
     ``training`` holds, after :func:`train_body_detector`, the statistics and out-of-fold joint
@@ -266,7 +274,7 @@ def pair_truth(pairs: np.ndarray, joints: np.ndarray, joint_confidence: np.ndarr
     """Which detected pairs are true connections, and which are scored at all.
 
     A pair is true when both joints match true joints (within ``match_fraction`` of the image
-    diagonal, greedily by confidence, :func:`linknet.metrics.match_joints`) that share a true edge.
+    diagonal, greedily by confidence, :func:`linknet.evaluation.metrics.match_joints`) that share a true edge.
     Pairs touching a detection on an ``extra_points`` entry (a tracer point) are not scored.
 
     Returns:
@@ -333,7 +341,6 @@ def stacked_joint_detections(images: list[np.ndarray], labels: list,
     detections: list = [None] * n
     steps = range(folds)
     if progress:
-        from tqdm import tqdm
         steps = tqdm(steps, desc="stacked joint detectors", unit="fold")
     for f in steps:
         train = np.nonzero(fold != f)[0]
@@ -373,7 +380,6 @@ def pair_samples(images: list[np.ndarray], labels: list, detections: list, geode
     out = PairSamples([], [], [], [], [], [], [], [])
     items = zip(images, labels, detections)
     if progress:
-        from tqdm import tqdm
         items = tqdm(items, total=len(images), desc="geodesic features", unit="image")
     for grey, label, (xy, conf) in items:
         time, distance, through = cached_geodesic_features(grey, xy, geodesic, cache)
@@ -391,7 +397,7 @@ def fit_body_detector(samples: PairSamples, method: str, svm_c: float = 1.0, bal
                       geodesic: dict | None = None) -> tuple[BodyDetector, dict]:
     """Fit the body SVM (or set up an unsupervised score) on pair samples.
 
-    The SVM is :func:`linknet.joints.fit_linear_svm` (squared hinge + L2, L-BFGS) on standardised
+    The SVM is :func:`linknet.vision.joints.fit_linear_svm` (squared hinge + L2, L-BFGS) on standardised
     features. True connections are a few percent of all pairs; with ``balanced`` each positive
     is counted ``round(negatives / positives)`` times, so both classes weigh the same in the
     loss and the zero threshold keeps most true connections (the optimizer can only find
@@ -468,7 +474,7 @@ def evaluate_bodies(detector: BodyDetector, images: list[np.ndarray], labels: li
     """Body AP (section 6.3) over every pair of the given joint detections.
 
     A pair is a true positive when its joints match true joints that share a true edge, each true
-    edge once (:func:`linknet.metrics.match_edges`); the recall denominator is every true edge,
+    edge once (:func:`linknet.evaluation.metrics.match_edges`); the recall denominator is every true edge,
     so true edges whose joints were not detected count as missed.
 
     Returns:

@@ -2,7 +2,7 @@
 
 Where it sits: after recognition (issue 6, "make it move"), behind ``linknet animate`` and
 ``linknet recognize --animate``. A solution's bodies and ground pivots, with a driving crank
-(chosen automatically, or given as ``G,M``), are moved by :func:`linknet.kinematics.simulate`:
+(chosen automatically, or given as ``G,M``), are moved by :func:`linknet.mechanics.kinematics.simulate`:
 loop closure solved from pose to pose on the drawing's assembly branch, so mechanisms that do not
 decompose into dyads move too. A crank that turns fully loops; a rocker swings between its dead
 points and back. Mechanisms with DOF 0 or 2, or locked in the drawn pose, are reported as such
@@ -23,8 +23,8 @@ from PIL import Image, ImageDraw
 from linknet.candidates import read_recognition
 from linknet.errors import LinknetError
 from linknet.fileio import atomic_write, atomic_write_bytes, load_rgb
-from linknet.kinematics import Motion, simulate
-from linknet.linkage import Linkage
+from linknet.mechanics.kinematics import Motion, simulate
+from linknet.mechanics.linkage import Linkage
 from linknet.viz import draw_linkage
 
 PATH_COLOUR = (0, 90, 255)

@@ -8,18 +8,17 @@ side by side.
 
 from __future__ import annotations
 
-from collections import Counter
-
 import os
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
 from PIL import Image, ImageDraw
 
+from linknet.data.labels import Sample, load_dataset
+from linknet.data.render.primitives import font
 from linknet.errors import LinknetError
 from linknet.fileio import load_rgb, save_image
-from linknet.labels import Sample, load_dataset
-from linknet.render.primitives import font
 
 EDGE = (230, 0, 200)
 JOINT = (230, 30, 30)

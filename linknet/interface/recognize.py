@@ -21,9 +21,12 @@ import numpy as np
 from PIL import Image
 
 from linknet.candidates import Candidates, Solution, recognition_json
+from linknet.config import config_from_dict, config_to_dict
 from linknet.errors import LinknetError
 from linknet.fileio import atomic_write_json, load_rgb, save_image
-from linknet.linkage import Linkage
+from linknet.mechanics.linkage import Linkage
+from linknet.pipeline import load_model, recognize
+from linknet.viz import draw_candidates, draw_linkage, side_by_side
 
 #: Longer side of the image the detectors see (they were trained on 800 x 600 figures).
 WORKING_SIDE = 800
@@ -46,7 +49,6 @@ def shipped_checkpoint(style: str) -> Path:
 
 def load_default_model(style: str):
     """The shipped model of ``style``, with a clear error where the installation lacks it."""
-    from linknet.pipeline import load_model
 
     path = shipped_checkpoint(style)
     if not path.is_file():
@@ -60,7 +62,6 @@ def with_optimizer(model, overrides: dict | None):
 
     The detectors' settings are fixed by training; the optimizer's are free at recognition time.
     """
-    from linknet.config import config_from_dict, config_to_dict
 
     if not overrides:
         return model
@@ -152,7 +153,6 @@ def overlay(rgb: np.ndarray, cands: Candidates, linkage: Linkage, max_side: int 
     Inputs larger than ``max_side`` are drawn scaled down (the picture only; the JSON keeps input
     pixels).
     """
-    from linknet.viz import draw_candidates, draw_linkage, side_by_side
 
     h, w = rgb.shape[:2]
     s = min(1.0, max_side / max(h, w))
@@ -200,7 +200,6 @@ def recognize_file(model, path: str | os.PathLike, out_dir: str | os.PathLike, s
     Raises:
         LinknetError: a bad image file (see :func:`prepare_image`), or no linkage found in it.
     """
-    from linknet.pipeline import recognize
 
     if max_solutions is not None and max_solutions < 1:
         raise ValueError(f"max_solutions must be at least 1, got {max_solutions}")

@@ -77,7 +77,7 @@ class FigureStyle:
 
 @dataclass(frozen=True)
 class SketchHand:
-    """How one sketcher's pen moves (see :class:`linknet.render.sketch.SketchPen`)."""
+    """How one sketcher's pen moves (see :class:`linknet.data.render.sketch.SketchPen`)."""
 
     wobble: float          # px amplitude of slow wander
     jitter: float          # px amplitude of fast tremor

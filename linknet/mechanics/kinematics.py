@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from linknet.errors import LinknetError
-from linknet.linkage import Linkage
+from linknet.mechanics.linkage import Linkage
 
 
 class LoopClosure:

@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from linknet.linkage import Linkage
-from linknet.mechanisms import Mechanism
-from linknet.render.styles import FigureStyle
+from linknet.data.render.styles import FigureStyle
+from linknet.data.render.textbook import draw_linkage_bodies, draw_pin
+from linknet.mechanics.generator import Mechanism
+from linknet.mechanics.linkage import Linkage
 
 
 def draw_grid(pen, style: FigureStyle, rng, width: int, height: int) -> None:
@@ -123,8 +124,6 @@ def draw_motion(pen, mech: Mechanism, linkage: Linkage, style: FigureStyle, rng,
 
     ``closed``: the crank turns fully round, so every path is a closed curve.
     """
-    from linknet.render.textbook import draw_linkage_bodies, draw_pin
-
     if rng.random() < style.curve_prob:
         width = float(rng.uniform(1.2, 2.2))
         paths = tracer_paths(mech, positions)

@@ -23,16 +23,18 @@ negatives mined from the training images and retraining.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
 import torch.nn.functional as F
+from skimage.transform import rescale
 from torch import Tensor, nn
+from tqdm import tqdm
 
 from linknet.config import FeatureConfig, JointConfig
 from linknet.errors import LinknetError
-from linknet.features import blocks_from_votes, descriptor_length, orientation_votes, window_blocks
+from linknet.vision.features import blocks_from_votes, descriptor_length, orientation_votes, window_blocks
 
 # The eight windows of Figure 3(b): the original and its five transforms.
 AUGMENTATIONS = ("identity", "flip_horizontal", "flip_vertical", "rotate_90", "rotate_180", "rotate_270")
@@ -488,9 +490,7 @@ def rescaled_copies(images: list[np.ndarray], labels: list, scales: tuple[float,
     and smaller (bilinear, anti-aliased when shrinking) teach the classifiers pins of sizes no
     training family draws.
     """
-    from dataclasses import replace
 
-    from skimage.transform import rescale
 
     out_images, out_labels, origin = [], [], []
     for k, (grey, label) in enumerate(zip(images, labels)):
@@ -540,7 +540,7 @@ def train_joint_detector(images: list[np.ndarray], labels: list, joint_config: J
 
     Args:
         images: grey training images in [0, 1].
-        labels: their :class:`linknet.labels.Label`.
+        labels: their :class:`linknet.data.labels.Label`.
         joint_config, feature_config: the stage configs.
         seed: seeds every random choice (negatives, the held-out split).
         progress: tqdm progress bars.
@@ -571,7 +571,6 @@ def train_joint_detector(images: list[np.ndarray], labels: list, joint_config: J
 
     def bar(it, desc):
         if progress:
-            from tqdm import tqdm
             return tqdm(it, desc=desc, leave=False)
         return it
 

@@ -5,7 +5,7 @@ down, which anti-aliases edges the way a rasterised vector figure or a scan is. 
 to a :class:`Canvas` are output pixels in the SPEC convention ((0, 0) is the centre of the
 top-left output pixel), so labels need no conversion. A :class:`Pen` is the interface the figure
 code draws through; the exact pen here draws what it is told, the sketch pen
-(:mod:`linknet.render.sketch`) draws it as a hand would.
+(:mod:`linknet.data.render.sketch`) draws it as a hand would.
 """
 
 from __future__ import annotations

@@ -13,7 +13,7 @@ import io
 import numpy as np
 from PIL import Image, ImageFilter
 
-from linknet.render.primitives import homography_points
+from linknet.data.render.primitives import homography_points
 
 
 def smooth_field(rng: np.random.Generator, height: int, width: int, cells: int) -> np.ndarray:

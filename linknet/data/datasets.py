@@ -3,7 +3,7 @@
 Two splits, named as in the paper's evaluation:
 
 - ``textbook``: 135 figures spread evenly over the textbook and software style families of
-  :mod:`linknet.render`; three families are the designated test subsets, the rest train.
+  :mod:`linknet.data.render`; three families are the designated test subsets, the rest train.
 - ``sketch``: 10 sketches by each of 25 sketchers; three sketchers are the designated test
   subsets.
 
@@ -23,11 +23,14 @@ import shutil
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from linknet.config import Config, config_to_dict, save_config
+from linknet.data import render
+from linknet.data.labels import Label, write_label
 from linknet.errors import LinknetError
 from linknet.fileio import atomic_write_json, read_json, save_image
-from linknet.labels import Label, write_label
+from linknet.mechanics.generator import GENERATOR_VERSION, build
 
 SPLITS = ("textbook", "sketch")
 # Bump when this module changes what a split contains (naming, seeding, the label fields).
@@ -35,15 +38,9 @@ DATA_VERSION = 1
 _SPLIT_CODE = {"textbook": 135, "sketch": 250}
 
 
-def _render():
-    import linknet.render as render  # heavy imports only when data is made
-
-    return render
-
-
 def split_subsets(split: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """``(train_subsets, test_subsets)`` of a split: style families or sketchers."""
-    r = _render()
+    r = render
     if split == "textbook":
         names, test = r.FAMILIES, r.TEST_FAMILIES
     elif split == "sketch":
@@ -59,7 +56,7 @@ def split_plan(split: str, config: Config, count: int | None = None) -> list[tup
     Subsets are interleaved (image k belongs to subset k mod S), so the first ``count`` images
     of a split cover all subsets as evenly as ``count`` allows.
     """
-    r, rc = _render(), config.render
+    r, rc = render, config.render
     if split == "textbook":
         subsets, total = r.FAMILIES, rc.textbook_count
     elif split == "sketch":
@@ -77,12 +74,11 @@ def split_plan(split: str, config: Config, count: int | None = None) -> list[tup
 
 def make_sample(split: str, index: int, subset: str, config: Config, seed: int):
     """Generate and draw image ``index`` of ``split``: ``(Rendering, Mechanism)``."""
-    from linknet.mechanisms import build
 
     g = config.generator
     rng = np.random.default_rng([int(seed), _SPLIT_CODE[split], int(index)])
     mech = build(g, rng)
-    rendering = _render().render(mech, subset, rng, g.width, g.height, scale=config.render.supersample)
+    rendering = render.render(mech, subset, rng, g.width, g.height, scale=config.render.supersample)
     return rendering, mech
 
 
@@ -96,10 +92,8 @@ def _label_extra(rendering, mech) -> dict:
 
 
 def _versions() -> dict:
-    import linknet.mechanisms as mechanisms
-
-    return {"data": DATA_VERSION, "render": _render().RENDER_VERSION,
-            "generator": int(getattr(mechanisms, "GENERATOR_VERSION", 0))}
+    return {"data": DATA_VERSION, "render": render.RENDER_VERSION,
+            "generator": GENERATOR_VERSION}
 
 
 def split_key(split: str, config: Config, count: int | None = None, seed: int | None = None) -> dict:
@@ -129,7 +123,6 @@ def generate_split(split: str, out: str | os.PathLike, config: Config, count: in
     Returns:
         The path of the dataset folder.
     """
-    from tqdm import tqdm
 
     out = Path(out)
     seed = int(config.data.seed if seed is None else seed)

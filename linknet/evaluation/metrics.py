@@ -2,7 +2,7 @@
 optimization metrics (solvable, solved, top-N, user effort ratio).
 
 Every function here is pure (arrays and linkages in, numbers out), so the evaluation protocol
-(linknet.evaluation) and the tests share one definition of each number.
+(linknet.evaluation.protocol) and the tests share one definition of each number.
 
 Conventions (SPEC section 3):
 
@@ -29,7 +29,7 @@ import numpy as np
 from scipy.optimize import Bounds, LinearConstraint, milp
 from scipy.sparse import coo_matrix
 
-from linknet.linkage import Linkage, normalise_edges
+from linknet.mechanics.linkage import Linkage, normalise_edges
 
 #: ``JointMatch.pred_to_true`` value of a false positive.
 FALSE_POSITIVE = -1
@@ -85,7 +85,7 @@ GhostMode = Literal["keep", "ignore"]
 
 def scoring_truth(label, ground_ground_edges: GroundGroundMode = "keep",
                   ghost_joints: GhostMode = "keep") -> Truth:
-    """The :class:`Truth` of a :class:`~linknet.labels.Label`, under the chosen conventions.
+    """The :class:`Truth` of a :class:`~linknet.data.labels.Label`, under the chosen conventions.
 
     Args:
         label: a label (SPEC section 1), possibly with the optional real-world keys

@@ -1,7 +1,7 @@
 """Reports of an evaluation: a Markdown report beside the paper's published numbers, PNG bar
 charts (Figures 17/20) and PR-curve PNGs (Figures 15/16, 18/19), and TensorBoard logs.
 
-Everything here reads the results dict of :mod:`linknet.evaluation` (and, for the PR curves,
+Everything here reads the results dict of :mod:`linknet.evaluation.protocol` (and, for the PR curves,
 its per-image records); nothing is recomputed beyond pooling the records into curves.
 """
 
@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from linknet.evaluation import BODY_METHODS, CONDITIONS, JOINT_METHODS, TOP_N, _pool
+from linknet.evaluation.metrics import average_precision, pr_curve
+from linknet.evaluation.protocol import BODY_METHODS, CONDITIONS, JOINT_METHODS, TOP_N, _pool
 from linknet.fileio import atomic_write_bytes
-from linknet.metrics import average_precision, pr_curve
 
 # The paper's published numbers (Eicholtz & Kara, Tables 3, 4, 6, 7; mAP rows and per subset).
 PAPER_JOINT_AP = {
@@ -73,7 +73,7 @@ def _radius_line(results: dict) -> str:
 
 
 def split_markdown(results: dict) -> str:
-    """The Markdown report of :func:`linknet.evaluation.evaluate_split` results."""
+    """The Markdown report of :func:`linknet.evaluation.protocol.evaluate_split` results."""
     split = results["split"]
     subsets = results["subsets"]
     table_j, table_b = ("3", "4") if split == "textbook" else ("6", "7")
@@ -140,7 +140,7 @@ def split_markdown(results: dict) -> str:
 
 
 def dataset_markdown(results: dict, title: str) -> str:
-    """The Markdown report of :func:`linknet.evaluation.evaluate_dataset` results."""
+    """The Markdown report of :func:`linknet.evaluation.protocol.evaluate_dataset` results."""
     lines = [f"# linknet evaluation: {title}", "", f"{results['images']} images. " + _radius_line(results), "",
              "No training: the given model recognizes every image. Fractions pooled over the images.", ""]
     rows = [[k, _fmt(results.get(k))] for k in ("joint_ap", "body_ap", "solvable", "solved", "top1", "top5",

@@ -5,7 +5,7 @@ a hand does: strokes wander slowly and tremble, bow, overshoot their ends, somet
 are sometimes traced twice; a pencil's darkness and width follow the pressure; circles are
 closed loops that overlap themselves, open loops or spirals; letters are distorted glyphs with
 the sketcher's slant. Plates are outlined or hatched rather than filled. The parameters of the
-hand (:class:`~linknet.render.styles.SketchHand`) are fixed per sketcher, so each sketcher has
+hand (:class:`~linknet.data.render.styles.SketchHand`) are fixed per sketcher, so each sketcher has
 one recognisable style, as the 25 students of MECHS250 do.
 """
 
@@ -15,8 +15,8 @@ import numpy as np
 from PIL import Image, ImageDraw
 from scipy import ndimage
 
-from linknet.render.primitives import Canvas, font, unit
-from linknet.render.styles import SketchHand
+from linknet.data.render.primitives import Canvas, font, unit
+from linknet.data.render.styles import SketchHand
 
 WHITE = (255, 255, 255)
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from linknet.errors import LinknetError
 from linknet.fileio import atomic_write_json, open_image, read_json
-from linknet.linkage import Linkage
+from linknet.mechanics.linkage import Linkage
 
 REQUIRED_KEYS = ("image", "width", "height", "joints", "edges")
 KINDS = ("textbook", "sketch", "render")

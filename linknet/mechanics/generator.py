@@ -1,7 +1,7 @@
 """Random valid planar mechanisms for the data engine.
 
 Where it sits: the first stage of the synthetic data engine (issue 2). A mechanism is drawn here
-as exact geometry; the renderer (``linknet.render``) turns it into a textbook figure or a sketch,
+as exact geometry; the renderer (``linknet.data.render``) turns it into a textbook figure or a sketch,
 and its linkage becomes the label.
 
 How one mechanism is made (every random choice from the caller's numpy Generator):
@@ -11,7 +11,7 @@ How one mechanism is made (every random choice from the caller's numpy Generator
    1, y up): a four-bar from link lengths of its class assembled at a random crank angle, then
    dyads, ternary and quaternary plates, new ground pivots, as real designs add them.
 2. The draft is checked: the bodies are exactly the maximal cliques, Grübler's DOF and the
-   numerical DOF (``linknet.kinematics``) are 1, plates are not collinear, and the crank can move
+   numerical DOF (``linknet.mechanics.kinematics``) are 1, plates are not collinear, and the crank can move
    both ways from the drawn pose.
 3. It is placed: mirrored, rotated (mostly a little, so that ground stays low), scaled and moved
    to lie inside the image with a margin; joints keep a minimum distance from each other and from
@@ -31,8 +31,8 @@ from itertools import combinations
 import numpy as np
 
 from linknet.errors import LinknetError
-from linknet.kinematics import kinematic_dof, simulate
-from linknet.linkage import Linkage, normalise_edges
+from linknet.mechanics.kinematics import kinematic_dof, simulate
+from linknet.mechanics.linkage import Linkage, normalise_edges
 
 
 @dataclass(frozen=True, eq=False)

@@ -13,15 +13,27 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from linknet.linkage import Linkage
-from linknet.mechanisms import Mechanism
-from linknet.render import effects
-from linknet.render.primitives import Canvas, homography_points
-from linknet.render.sketch import SketchPen, erased_marks, scribbles
-from linknet.render.styles import (FAMILIES, SKETCHERS, SOFTWARE_FAMILIES, TEST_FAMILIES, TEST_SKETCHERS,
-                                   TEXTBOOK_FAMILIES, FigureStyle, SketchHand, sample_style, sketcher)
-from linknet.render.software import draw_grid
-from linknet.render.textbook import ExactPen, draw_figure, frame_link
+from linknet.data.render import effects
+from linknet.data.render.figure import draw_figure
+from linknet.data.render.primitives import Canvas, homography_points
+from linknet.data.render.sketch import SketchPen, erased_marks, scribbles
+from linknet.data.render.software import draw_grid
+from linknet.data.render.styles import (
+    FAMILIES,
+    SKETCHERS,
+    SOFTWARE_FAMILIES,
+    TEST_FAMILIES,
+    TEST_SKETCHERS,
+    TEXTBOOK_FAMILIES,
+    FigureStyle,
+    SketchHand,
+    sample_style,
+    sketcher,
+)
+from linknet.data.render.textbook import ExactPen, frame_link
+from linknet.mechanics.generator import Mechanism
+from linknet.mechanics.kinematics import simulate
+from linknet.mechanics.linkage import Linkage
 
 __all__ = ["Rendering", "render", "FAMILIES", "TEXTBOOK_FAMILIES", "SOFTWARE_FAMILIES", "TEST_FAMILIES",
            "SKETCHERS", "TEST_SKETCHERS", "RENDER_VERSION", "style_kind"]
@@ -62,7 +74,6 @@ def style_kind(name: str) -> str:
 
 def _motion(mech: Mechanism, steps: int):
     """Simulated joint positions ``(T, N, 2)`` and whether the crank turns fully, or None."""
-    from linknet.kinematics import simulate
 
     motion = simulate(mech.linkage, mech.crank, steps=steps)
     if not motion.moving or len(motion.positions) < 3:

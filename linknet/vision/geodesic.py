@@ -59,6 +59,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy import ndimage
 from skimage.graph import MCP_Geometric
 from skimage.measure import block_reduce
 
@@ -272,7 +273,6 @@ def segment_ink(grey: np.ndarray, joints: np.ndarray, *, radius: float | None = 
         ``(K, K)`` symmetric, in ``[intensity_floor, 1]``: near the floor for a segment drawn in
         ink, 1 for one across blank paper; 0 on the diagonal.
     """
-    from scipy import ndimage
 
     cost = _cost_image(grey, intensity_floor, paper_white)
     radius = 0.01 * math.hypot(*cost.shape) if radius is None else float(radius)

@@ -4,7 +4,7 @@ pylinkage builds a linkage from ground points, one crank and RRR dyads (a joint 
 distances to two joints already placed). A mechanism is expressible when its joints can be ordered
 that way: the ground pivots, the crank tip, then every other joint joined by edges to two joints
 placed before it. Those that need a simultaneous solve (Stephenson III six-bars, Assur triads) are
-not; linknet's own simulator moves them (linknet.kinematics).
+not; linknet's own simulator moves them (linknet.mechanics.kinematics).
 """
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from linknet.errors import LinknetError
-from linknet.kinematics import crank_candidates
-from linknet.linkage import Linkage
+from linknet.mechanics.kinematics import crank_candidates
+from linknet.mechanics.linkage import Linkage
 
 
 def dyad_order(linkage: Linkage, crank: tuple[int, int] | None = None, source=None):

@@ -9,7 +9,7 @@ window holds 7 x 7 blocks of 36 values: the paper's 1764 features.
 The map is dense: :func:`hog_map` computes every block of every window of a whole image at once,
 on a grid of block positions ``stride`` pixels apart (``stride`` divides the cell size). The
 descriptor of one window is then a slice of the map (:func:`window_descriptors`), and a linear
-classifier over windows becomes one dilated convolution (see ``linknet.joints``).
+classifier over windows becomes one dilated convolution (see ``linknet.vision.joints``).
 
 Channel order of a block is (cell row, cell column, orientation bin), and blocks of a window are
 ordered by (block row, block column), so a flattened window descriptor has exactly the layout of

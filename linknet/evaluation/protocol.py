@@ -14,11 +14,11 @@ so a killed evaluation picks up where it stopped):
 
 Both work on *stages*: an object with ``detect(grey) -> (xy, conf)`` (g1 + h1),
 ``score_pairs(grey, xy, conf) -> (pairs, conf)`` (g2 on every pair) and
-``optimize(candidates, seed) -> result`` (h3, a :class:`linknet.optimize.OptimizationResult`
+``optimize(candidates, seed) -> result`` (h3, a :class:`linknet.structure.optimize.OptimizationResult`
 or anything with ``solutions`` and ``runs[k].solutions``). :class:`ModelStages` adapts a trained
 :class:`linknet.pipeline.Model`; tests pass small fakes.
 
-Metric conventions (see :mod:`linknet.metrics`): matching radius 2 % of the image diagonal;
+Metric conventions (see :mod:`linknet.evaluation.metrics`): matching radius 2 % of the image diagonal;
 top-N is counted per optimization run (the paper's "percentage of runs"), over all images and
 over solved images; the user effort ratio is computed on the top solution of the merged Pareto
 set (the first solution the user is shown, rank 1 of the predictions file).
@@ -38,17 +38,26 @@ import numpy as np
 from linknet.candidates import Candidates, Solution, recognition_json
 from linknet.config import Config
 from linknet.errors import LinknetError
-from linknet.fileio import atomic_write_json, read_json
-from linknet.metrics import (
-    Truth, average_precision, correction_steps, ignored_edges, match_edges, match_joints,
-    match_radius, mean_average_precision, solution_correct, solvable, user_effort_ratio,
+from linknet.evaluation.metrics import (
+    Truth,
+    average_precision,
+    correction_steps,
+    ignored_edges,
+    match_edges,
+    match_joints,
+    match_radius,
+    mean_average_precision,
+    solution_correct,
+    solvable,
+    user_effort_ratio,
 )
+from linknet.fileio import atomic_write_json, read_json
 
 #: Joint detection methods of Tables 3 and 6.
 JOINT_METHODS = ("SVM", "CSVM", "SVM+FG", "CSVM+FG")
 #: Body detection methods of Tables 4 and 7 (each with SVM+FG and CSVM+FG joints), and ours:
 #: SVM6 (SVM4's features plus the joint a pair's path passes) and SVM7 (SVM6's plus the straight
-#: segment's ink, on a quadratic feature map), see linknet.bodies.
+#: segment's ink, on a quadratic feature map), see linknet.vision.bodies.
 BODY_METHODS = ("SVM4", "SVM2", "|d_g|", "|t_g|", "SVM6", "SVM7")
 BODY_CODES = {"SVM4": "svm4", "SVM2": "svm2", "|d_g|": "dg", "|t_g|": "tg", "SVM6": "svm6", "SVM7": "svm7"}
 TOP_N = (1, 5)
@@ -145,7 +154,7 @@ def optimization_record(candidates: Candidates, result, truth: Truth, radius: fl
     runs = [correct_rank(r.solutions, truth, radius) for r in result.runs]
     top = result.solutions[0].linkage if result.solutions else None
     if top is None:
-        from linknet.linkage import Linkage
+        from linknet.mechanics.linkage import Linkage
         top = Linkage(np.zeros((0, 2)), [])
     steps = correction_steps(top, truth, radius)
     return {
@@ -319,20 +328,20 @@ class ModelStages:
         return detect_joints(self.joint_detector, grey, config, use_context=self.use_context)
 
     def score_pairs(self, grey, xy, conf):
-        from linknet.bodies import cached_geodesic_features
+        from linknet.vision.bodies import cached_geodesic_features
 
         features = cached_geodesic_features(grey, xy, self.body_detector.geodesic, self._features) if len(xy) > 1 else None
         return self.body_detector.score_pairs(grey, xy, conf, features)
 
     def optimize(self, candidates: Candidates, seed: int):
-        from linknet.optimize import optimize
+        from linknet.structure.optimize import optimize
 
         return optimize(candidates, self.optimizer_config, seed=seed)
 
 
 def candidates_from_pairs(xy, conf, pairs, pair_conf) -> Candidates:
-    """g2's positive connections then h2 (as :meth:`linknet.bodies.BodyDetector.score`)."""
-    from linknet.bodies import filter_unused_joints, positive_connections
+    """g2's positive connections then h2 (as :meth:`linknet.vision.bodies.BodyDetector.score`)."""
+    from linknet.vision.bodies import filter_unused_joints, positive_connections
 
     return filter_unused_joints(positive_connections(xy, conf, pairs, pair_conf))
 
@@ -354,7 +363,7 @@ def _run_json(result, scale: tuple[float, float]) -> list[dict]:
 
 def _scaled(solution: Solution, scale: tuple[float, float]) -> Solution:
     """A solution at working scale, in label (input image) pixels."""
-    from linknet.linkage import Linkage
+    from linknet.mechanics.linkage import Linkage
 
     lk = solution.linkage
     return Solution(Linkage(lk.joints / np.asarray(scale, np.float64), lk.edges, lk.ground),
@@ -416,19 +425,19 @@ def evaluate_dataset(stages: Stages, samples: list, out: str | Path, radius_frac
 
     Args:
         stages: the recognizer's stages (:class:`ModelStages` for a trained model).
-        samples: :class:`linknet.labels.Sample` list.
+        samples: :class:`linknet.data.labels.Sample` list.
         out: output folder.
         radius_fraction: matching radius as a fraction of the image diagonal.
-        truth_of: ``label -> Truth`` (default :func:`linknet.metrics.scoring_truth`).
+        truth_of: ``label -> Truth`` (default :func:`linknet.evaluation.metrics.scoring_truth`).
         seed: optimizer seed (each image gets ``seed`` + its index).
         load: ``path -> (grey at working scale, (sx, sy) working pixels per image pixel)``
-            (default: the recognizer's :func:`linknet.recognize.prepare_image`).
+            (default: the recognizer's :func:`linknet.interface.recognize.prepare_image`).
 
     Returns:
         ``(results, records)``: the results dict (:func:`dataset_results`, what results.json
         holds) and the per-image metric records it pooled.
     """
-    from linknet.metrics import scoring_truth
+    from linknet.evaluation.metrics import scoring_truth
 
     out = Path(out)
     truth_of = truth_of or scoring_truth
@@ -456,7 +465,7 @@ def evaluate_dataset(stages: Stages, samples: list, out: str | Path, radius_frac
 
 
 def _prepare(path) -> tuple[np.ndarray, tuple[float, float]]:
-    from linknet.recognize import prepare_image
+    from linknet.interface.recognize import prepare_image
 
     prep = prepare_image(path)
     return prep.grey, (prep.sx, prep.sy)
@@ -513,9 +522,9 @@ def train_subset_detectors(images: list[np.ndarray], labels: list, config: Confi
     once (as :func:`linknet.pipeline.train` trains them, :func:`~linknet.pipeline.fold_config`)
     and their out-of-fold detections reused by every body method.
     """
-    from linknet.bodies import body_training_options, stacked_joint_detections, train_body_detector
-    from linknet.joints import train_joint_detector
     from linknet.pipeline import detect_joints, fold_config
+    from linknet.vision.bodies import body_training_options, stacked_joint_detections, train_body_detector
+    from linknet.vision.joints import train_joint_detector
 
     joint_config = replace(config.joints, method="csvm")
     cfg = replace(config, joints=joint_config)
@@ -568,10 +577,10 @@ def evaluate_split(split: str, config: Config, out: str | Path, conditions: Iter
     Returns:
         ``(results, records)``: :func:`split_results` and the per-image records it pooled.
     """
-    from linknet.data import cached_split, split_subsets
+    from linknet.data.datasets import cached_split, split_subsets
+    from linknet.data.labels import load_dataset
+    from linknet.evaluation.metrics import scoring_truth
     from linknet.fileio import load_grey
-    from linknet.labels import load_dataset
-    from linknet.metrics import scoring_truth
     from linknet.pipeline import Model
 
     out = Path(out)
@@ -663,9 +672,9 @@ def _cached_detectors(path: Path, train: list, config: Config, progress: bool, l
     """Train (or reload) one test subset's detectors; the file is written atomically."""
     import torch
 
-    from linknet.bodies import BodyDetector
     from linknet.fileio import atomic_write, load_grey
-    from linknet.joints import JointDetector
+    from linknet.vision.bodies import BodyDetector
+    from linknet.vision.joints import JointDetector
 
     if path.is_file():
         try:

@@ -1,0 +1,1 @@
+"""The user's end: the ``linknet`` command and recognition of image files."""
