@@ -20,6 +20,7 @@ from typing import Any, Literal
 import yaml
 
 from linknet.errors import LinknetError
+from linknet.evaluation.metrics import MATCH_FRACTION
 from linknet.fileio import atomic_write_bytes
 
 
@@ -91,8 +92,11 @@ class JointConfig:
     scales: tuple[float, ...] = (1.0,)
     negative_distance: float = 24.0  # px at 800 x 600: negatives lie farther than this from joints
     hard_negatives_per_image: int = 60
+    # heat-map peaks off the joints with a root distance above this become hard negatives
+    # (inside the margin, so the windows the SVM is least sure of are mined)
+    hard_negative_threshold: float = -1.0
     weight_holdout: float = 0.2      # fraction of training images whose proposals fit CSVM weights
-    match_radius: float = 0.02       # fraction of the diagonal: a held-out proposal is a true joint
+    match_radius: float = MATCH_FRACTION  # of the diagonal: a held-out proposal is a true joint
 
 
 @dataclass(frozen=True)
@@ -117,6 +121,7 @@ class BodyConfig:
     method: Literal["svm4", "svm2", "dg", "tg", "svm6", "svm7"] = "svm4"
     folds: int = 5
     svm_c: float = 1.0
+    svm_iterations: int = 200        # L-BFGS iterations of the pair SVM
     balanced: bool = True            # weigh true and false connections equally in the SVM loss
     dg_threshold: float = 0.95       # unsupervised |d_g| keeps pairs above this
     tg_threshold: float = 0.25       # unsupervised |t_g| keeps pairs below this
@@ -138,6 +143,9 @@ class OptimizerConfig:
     tournament_fraction: float = 0.02
     runs: int = 5
     min_joint_distance: float = 20.0
+    # log prior of a hypothesis: minus this many nats per rigid body (Occam's razor; chosen on the
+    # label-made study of bench/bench_optimize.py --study, seed 0)
+    body_prior: float = 1.5
     # how the distinct solutions of the final front are ranked, and how ground pivots are
     # inferred (see linknet.structure.optimize.ORDERING_RULES / GROUND_RULES, chosen by measured top-1)
     ordering: str = "feasibility_groundable_then_posterior"
@@ -160,7 +168,7 @@ class EvalConfig:
     """Evaluation protocol (section 6): conditions of Table 5, matching radius."""
 
     conditions: tuple[int, ...] = (1, 5, 9, 10)  # NAIVE vs GRAPH-THEORETIC at SVM+FG / SVM4; ours
-    match_radius: float = 0.02  # fraction of the image diagonal
+    match_radius: float = MATCH_FRACTION  # fraction of the image diagonal (SPEC section 3)
     max_images: int = 0         # per test subset; 0: every image
     # training images per held-out subset (drawn at random from the other subsets); 0: all.
     # The default keeps `python evaluate.py --split S` within 30 minutes on 2 cores.
@@ -250,6 +258,21 @@ def _build(cls, data: Any, where: str, source: str):
 
 def config_from_dict(data: dict, source: str = "<config>") -> Config:
     return _build(Config, data, "", source)
+
+
+def missing_keys(data: Any, cls=Config, where: str = "") -> list[str]:
+    """Dotted keys of ``cls`` that ``data`` lacks (a resolved config names every key)."""
+    if not isinstance(data, dict):
+        return [where or "top level"]
+    hints = typing.get_type_hints(cls)
+    missing = []
+    for f in dataclasses.fields(cls):
+        key = f"{where}.{f.name}" if where else f.name
+        if f.name not in data:
+            missing.append(key)
+        elif dataclasses.is_dataclass(hints[f.name]):
+            missing += missing_keys(data[f.name], hints[f.name], key)
+    return missing
 
 
 def load_config(path: str | os.PathLike | None = None, overrides: dict | None = None) -> Config:

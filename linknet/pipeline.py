@@ -20,12 +20,12 @@ import torch
 
 from linknet import __version__
 from linknet.candidates import Candidates
-from linknet.config import Config, config_from_dict, config_to_dict
+from linknet.config import Config, config_from_dict, config_to_dict, missing_keys
 from linknet.errors import LinknetError
 from linknet.fileio import atomic_write
 
 CHECKPOINT_FORMAT = "linknet-model"
-CHECKPOINT_VERSION = 1
+CHECKPOINT_VERSION = 2
 
 
 @dataclass(eq=False)
@@ -142,6 +142,11 @@ def load_model(path: str | os.PathLike) -> Model:
     if state.get("version") != CHECKPOINT_VERSION:
         raise LinknetError(f"checkpoint version {state.get('version')} does not match this linknet "
                            f"(expects {CHECKPOINT_VERSION}); retrain it with train.py", path)
+    missing = missing_keys(state.get("config"))
+    if missing:
+        shown = ", ".join(missing[:4]) + (f" and {len(missing) - 4} more" if len(missing) > 4 else "")
+        raise LinknetError(f"checkpoint config lacks {shown}: it was trained by another version "
+                           f"of linknet; retrain it with train.py", path)
     try:
         config = config_from_dict(state["config"], str(path))
     except LinknetError as e:

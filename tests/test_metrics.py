@@ -50,6 +50,14 @@ def test_match_joints_greedy_by_confidence_nearest_unmatched():
     assert m.num_true == 2
 
 
+def test_match_joints_duplicate_is_false_positive_not_a_farther_joint():
+    # PASCAL VOC: the second detection's nearest true joint (0, 3 px away) is taken, so it is a
+    # duplicate and a false positive, though true joint 1 (12 px away) is unmatched and in reach.
+    m = match_joints([[1, 0], [3, 0]], [0.9, 0.8], [[0, 0], [15, 0]], R)
+    assert m.pred_to_true.tolist() == [0, -1]
+    assert m.is_tp.tolist() == [True, False]
+
+
 def test_match_joints_confidence_order_decides_contested_joint():
     # Both detections reach only true 0; the more confident one takes it.
     m = match_joints([[5, 0], [-3, 0]], [0.2, 0.7], [[0, 0]], R)

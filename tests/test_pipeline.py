@@ -4,7 +4,7 @@ import torch
 
 from linknet.config import load_config
 from linknet.errors import LinknetError
-from linknet.pipeline import Model, load_model, save_model
+from linknet.pipeline import CHECKPOINT_VERSION, Model, load_model, save_model
 from linknet.vision.bodies import BodyDetector
 from linknet.vision.joints import build_joint_detector
 
@@ -36,11 +36,17 @@ def test_bad_checkpoints_are_named(tmp_path):
     torch.save(state, tmp_path / "old.pt")
     with pytest.raises(LinknetError, match="old.pt: checkpoint version 99 does not match"):
         load_model(tmp_path / "old.pt")
-    state["version"] = 1
+    state["version"] = CHECKPOINT_VERSION
     state["config"]["joints"]["removed_key"] = 3
     torch.save(state, tmp_path / "other.pt")
     with pytest.raises(LinknetError, match="other.pt: checkpoint config does not match.*removed_key"):
         load_model(tmp_path / "other.pt")
+    # a config that lacks keys was made by another version: never filled in silently
+    del state["config"]["joints"]["removed_key"], state["config"]["foreground"]["rules"]
+    del state["config"]["joints"]["scales"]
+    torch.save(state, tmp_path / "older.pt")
+    with pytest.raises(LinknetError, match="older.pt: checkpoint config lacks joints.scales, foreground.rules"):
+        load_model(tmp_path / "older.pt")
 
 
 def test_fold_detectors_train_on_the_images_as_they_are():

@@ -7,9 +7,10 @@ Every function here is pure (arrays and linkages in, numbers out), so the evalua
 Conventions (SPEC section 3):
 
 * A detected joint matches a true joint within ``radius`` pixels (2 % of the image diagonal,
-  :func:`match_radius`), greedily by confidence: the most confident detection takes the nearest
-  unmatched true joint in reach. A second detection of a matched joint is a false positive, as in
-  PASCAL VOC.
+  :data:`MATCH_FRACTION`, :func:`match_radius`), greedily by confidence as in PASCAL VOC: each
+  detection, most confident first, is assigned the nearest true joint in reach; if an earlier
+  detection already took that joint, it is a duplicate and a false positive (it does not fall
+  back to a farther unmatched joint).
 * A detected connection (body edge) is true when both its joints match true joints that share a
   true edge; each true edge is matched once, greedily by confidence.
 * Points listed as ``extra_points`` in a label (coupler tracers, feet) look like pins but are no
@@ -31,13 +32,15 @@ from scipy.sparse import coo_matrix
 
 from linknet.mechanics.linkage import Linkage, normalise_edges
 
+#: The matching radius as a fraction of the image diagonal (SPEC section 3): 20 px at 800 x 600.
+MATCH_FRACTION = 0.02
 #: ``JointMatch.pred_to_true`` value of a false positive.
 FALSE_POSITIVE = -1
 #: ``JointMatch.pred_to_true`` value of a detection on an extra point (not scored).
 IGNORED = -2
 
 
-def match_radius(width: float, height: float, fraction: float = 0.02) -> float:
+def match_radius(width: float, height: float, fraction: float = MATCH_FRACTION) -> float:
     """The matching radius in pixels: ``fraction`` of the image diagonal (20 px at 800 x 600)."""
     return float(fraction) * math.hypot(float(width), float(height))
 
@@ -156,7 +159,10 @@ class JointMatch:
 
 
 def match_joints(pred_xy, pred_conf, true_xy, radius: float, ignore_xy=None) -> JointMatch:
-    """Match detected joints to true joints, greedily by confidence.
+    """Match detected joints to true joints, greedily by confidence (PASCAL VOC).
+
+    Each detection, most confident first, goes to its nearest true joint within ``radius``; a
+    detection whose nearest true joint is already taken is a duplicate, a false positive.
 
     Args:
         pred_xy: ``(K, 2)`` detected joint positions (pixels).
@@ -180,9 +186,8 @@ def match_joints(pred_xy, pred_conf, true_xy, radius: float, ignore_xy=None) -> 
         taken = np.zeros(t, bool)
         # Stable sort: equal confidences keep detection order, so the result is deterministic.
         for i in np.argsort(-conf, kind="stable"):
-            d = np.where(taken | (dist[i] > radius), np.inf, dist[i])
-            j = int(np.argmin(d))
-            if np.isfinite(d[j]):
+            j = int(np.argmin(dist[i]))
+            if dist[i, j] <= radius and not taken[j]:
                 pred_to_true[i] = j
                 taken[j] = True
     on_extra = _on_points(pred_xy, ignore_xy, radius)

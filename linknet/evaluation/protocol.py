@@ -39,6 +39,7 @@ from linknet.candidates import Candidates, Solution, recognition_json
 from linknet.config import Config
 from linknet.errors import LinknetError
 from linknet.evaluation.metrics import (
+    MATCH_FRACTION,
     Truth,
     average_precision,
     correction_steps,
@@ -415,7 +416,7 @@ class _ScaledResult:
         self.runs = [_Run(r) for r in runs]
 
 
-def evaluate_dataset(stages: Stages, samples: list, out: str | Path, radius_fraction: float = 0.02,
+def evaluate_dataset(stages: Stages, samples: list, out: str | Path, radius_fraction: float = MATCH_FRACTION,
                      truth_of: Callable | None = None, seed: int = 0, progress: bool = False,
                      load: Callable | None = None) -> tuple[dict, list[dict]]:
     """Evaluate a trained recognizer on every sample of a SPEC dataset (no training).

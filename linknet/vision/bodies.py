@@ -48,6 +48,7 @@ from linknet.evaluation.metrics import (
     average_precision,
     match_edges,
     match_joints,
+    MATCH_FRACTION,
     match_radius,
     mean_average_precision,
     scoring_truth,
@@ -270,7 +271,7 @@ class BodyDetector:
 
 
 def pair_truth(pairs: np.ndarray, joints: np.ndarray, joint_confidence: np.ndarray, label,
-               match_fraction: float = 0.02) -> tuple[np.ndarray, np.ndarray]:
+               match_fraction: float = MATCH_FRACTION) -> tuple[np.ndarray, np.ndarray]:
     """Which detected pairs are true connections, and which are scored at all.
 
     A pair is true when both joints match true joints (within ``match_fraction`` of the image
@@ -374,7 +375,7 @@ class PairSamples:
 
 
 def pair_samples(images: list[np.ndarray], labels: list, detections: list, geodesic: dict | None = None,
-                 cache: dict | None = None, match_fraction: float = 0.02, progress: bool = False) -> PairSamples:
+                 cache: dict | None = None, match_fraction: float = MATCH_FRACTION, progress: bool = False) -> PairSamples:
     """Geodesic features and truth of every pair of the given detections, image by image."""
     geodesic = dict(geodesic or {})
     out = PairSamples([], [], [], [], [], [], [], [])
@@ -436,7 +437,7 @@ def train_body_detector(images: list[np.ndarray], labels: list,
                         progress: bool = False, *, detections: list | None = None, balanced: bool = True,
                         dg_threshold: float = 0.95, tg_threshold: float = 0.25,
                         geodesic: dict | None = None, cache: dict | None = None,
-                        match_fraction: float = 0.02) -> BodyDetector:
+                        match_fraction: float = MATCH_FRACTION, svm_iterations: int = 200) -> BodyDetector:
     """Stacked training of the body detector (section 5.2.1).
 
     1. Out-of-fold joint detections of every image (:func:`stacked_joint_detections`), unless
@@ -458,7 +459,7 @@ def train_body_detector(images: list[np.ndarray], labels: list,
     elif len(detections) != len(images):
         raise ValueError("one detection set per image")
     samples = pair_samples(images, labels, detections, geodesic, cache, match_fraction, progress)
-    detector, stats = fit_body_detector(samples, method, svm_c, balanced, dg_threshold=dg_threshold,
+    detector, stats = fit_body_detector(samples, method, svm_c, balanced, svm_iterations, dg_threshold=dg_threshold,
                                         tg_threshold=tg_threshold, geodesic=geodesic)
     x, y = samples.features(method)
     stats["train_ap"] = average_precision(detector.confidence(x), y > 0, int((y > 0).sum()))
@@ -470,7 +471,7 @@ def train_body_detector(images: list[np.ndarray], labels: list,
 
 
 def evaluate_bodies(detector: BodyDetector, images: list[np.ndarray], labels: list, detections: list,
-                    match_fraction: float = 0.02, cache: dict | None = None) -> dict:
+                    match_fraction: float = MATCH_FRACTION, cache: dict | None = None) -> dict:
     """Body AP (section 6.3) over every pair of the given joint detections.
 
     A pair is a true positive when its joints match true joints that share a true edge, each true
@@ -505,6 +506,7 @@ def evaluate_bodies(detector: BodyDetector, images: list[np.ndarray], labels: li
 def body_training_options(config) -> dict:
     """Keyword arguments of :func:`train_body_detector` from a :class:`~linknet.config.BodyConfig`."""
     return {"method": config.method, "folds": config.folds, "svm_c": config.svm_c,
+            "svm_iterations": config.svm_iterations,
             "balanced": config.balanced, "dg_threshold": config.dg_threshold,
             "tg_threshold": config.tg_threshold,
             "geodesic": {"scale": config.geodesic_scale, "intensity_floor": config.intensity_floor,

@@ -526,7 +526,8 @@ def train_joint_detector(images: list[np.ndarray], labels: list, joint_config: J
     rotations; (c) ``negatives_per_image`` random negatives per image, centred farther than
     ``negative_distance`` from joints and extra points; (d, e) HOG features and a squared-hinge
     linear SVM; (f) ``hard_negative_rounds`` rounds of mining: the non-maximum-suppressed peaks of
-    each training image's heat map with distance above -1 (inside the margin), away from joints,
+    each training image's heat map with distance above ``hard_negative_threshold`` (-1: inside the
+    margin), away from joints,
     become negatives, and the SVM is retrained from its previous weights.
 
     With ``scales`` other than ``(1.0,)``, every image joins at each scale (:func:`rescaled_copies`);
@@ -595,7 +596,7 @@ def train_joint_detector(images: list[np.ndarray], labels: list, joint_config: J
         """Hard negatives of image ``i`` under the current root: heat-map peaks off the joints."""
         if votes is None:
             votes = detector.votes(images[i])
-        rows, cols, _ = detector.peaks(votes, *images[i].shape, threshold=-1.0)
+        rows, cols, _ = detector.peaks(votes, *images[i].shape, threshold=joint_config.hard_negative_threshold)
         xy = torch.stack([cols, rows], 1).numpy()
         label = labels[i]
         keep = _far_from(xy - 0.5, _avoid(label), joint_config.negative_distance * _scale(label))
