@@ -36,7 +36,7 @@ MIN_INPUT_SIDE = 32
 MIN_WORKING_SIDE = 64
 #: Longer side of the overlay PNG (larger inputs are drawn scaled down).
 MAX_OVERLAY_SIDE = 1600
-MODELS_DIR = Path(__file__).resolve().parent / "models"
+MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
 STYLES = ("textbook", "sketch")
 
 
