@@ -253,6 +253,12 @@ def _build(cls, data: Any, where: str, source: str):
             prefix = f"{where}." if where else ""
             raise LinknetError(f"unknown config key '{prefix}{key}' (known: {', '.join(sorted(names))})", source)
     kwargs = {k: _convert(v, hints[k], f"{where}.{k}" if where else k, source) for k, v in data.items()}
+    for f in dataclasses.fields(cls):
+        registry = f.metadata.get("registry")
+        if registry is not None and f.name in kwargs and kwargs[f.name] not in registry:
+            key = f"{where}.{f.name}" if where else f.name
+            raise LinknetError(f"key '{key}' must name a {registry.kind} ({', '.join(map(repr, registry))}), "
+                               f"got {kwargs[f.name]!r}", source)
     return cls(**kwargs)
 
 
