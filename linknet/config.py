@@ -22,6 +22,8 @@ import yaml
 from linknet.errors import LinknetError
 from linknet.evaluation.metrics import MATCH_FRACTION
 from linknet.fileio import atomic_write_bytes
+from linknet.registry import choice
+from linknet.structure.optimize import ENGINES, GROUND_RULES, ORDERING_RULES
 
 
 @dataclass(frozen=True)
@@ -135,7 +137,7 @@ class OptimizerConfig:
     """NSGA-II structure optimization h3 (section 5.3, Table 2)."""
 
     constraints: Literal["naive", "graph"] = "graph"
-    engine: Literal["fast", "pymoo"] = "fast"
+    engine: str = choice(ENGINES, "fast")
     population_factor: int = 200
     generations: int = 20
     crossover_prob: float = 0.9
@@ -144,12 +146,13 @@ class OptimizerConfig:
     runs: int = 5
     min_joint_distance: float = 20.0
     # log prior of a hypothesis: minus this many nats per rigid body (Occam's razor; chosen on the
-    # label-made study of bench/bench_optimize.py --study, seed 0)
+    # label-made study of bench/bench_optimize.py --study, seed 0: top-1 on the selection set 0.50
+    # at 0 and 0.69 from 1 to 2, on two held-out sets 0.45 / 0.55 at 0 and 0.74 / 0.74 at 1.5)
     body_prior: float = 1.5
     # how the distinct solutions of the final front are ranked, and how ground pivots are
     # inferred (see linknet.structure.optimize.ORDERING_RULES / GROUND_RULES, chosen by measured top-1)
-    ordering: str = "feasibility_groundable_then_posterior"
-    ground: str = "mobility_search"
+    ordering: str = choice(ORDERING_RULES, "feasibility_groundable_then_posterior")
+    ground: str = choice(GROUND_RULES, "mobility_search")
 
 
 @dataclass(frozen=True)

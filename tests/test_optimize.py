@@ -5,12 +5,17 @@ import numpy as np
 import pytest
 from test_constraints import MECHANISMS, four_bar
 
+from bench.bench_optimize import above_average_evidence, evidence_of, noisy_candidates
+
 from linknet.candidates import OBJECTIVE_NAMES, Candidates
 from linknet.config import OptimizerConfig
 from linknet.mechanics.linkage import Linkage
 from linknet.structure.constraints import graph_theoretic_constraints
 from linknet.structure.optimize import (
     EMPTY_OBJECTIVES,
+    ENGINES,
+    GROUND_RULES,
+    ORDERING_RULES,
     NSGA2Parameters,
     StructureProblem,
     candidate_edges,
@@ -18,12 +23,16 @@ from linknet.structure.optimize import (
     edge_gene,
     genotype_length,
     infer_ground,
-    noisy_candidates,
+    front_evidence,
+    hypothesis_log_likelihood,
+    hypothesis_log_posterior,
     normalised_confidence,
     optimize,
+    order_by_keys,
     order_solutions,
     rank_and_crowding,
     run_fast_nsga2,
+    run_fast_nsga2_batch,
     run_seeds,
     solution_rank,
     tournament_winners,
@@ -185,7 +194,6 @@ def test_ordering_puts_feasible_first_then_lowest_sum():
 
 def test_posterior_ordering_prefers_the_four_bar_to_one_with_a_hung_dyad():
     from linknet.structure.constraints import graph_theoretic_constraints as gtc
-    from linknet.structure.optimize import evidence_of
 
     lk = four_bar()
     # a dyad 2-4-5 hung on the coupler joint and a new pivot: still one DOF, still feasible
@@ -200,10 +208,10 @@ def test_posterior_ordering_prefers_the_four_bar_to_one_with_a_hung_dyad():
     solutions = [distinct_solutions(problem, r[None], problem.evaluate(r[None]))[0] for r in rows]
     F = np.array([[-s.objectives[k] if k in ("joint_likelihood", "connection_likelihood", "feasibility")
                    else s.objectives[k] for k in OBJECTIVE_NAMES] for s in solutions])
-    ev = evidence_of(c, solutions)
+    ev = evidence_of(c, solutions, body_prior=1.5)
     assert ev.bodies.tolist() == [3, 5]
     # independent evidence alone takes the dyad (its detections are above half the strongest)
-    assert order_solutions(F, "feasibility_groundable_then_likelihood", ev).tolist() == [1, 0]
+    assert order_by_keys([F[:, 4], ~ev.groundable, -hypothesis_log_likelihood(ev)]).tolist() == [1, 0]
     assert order_solutions(F, "feasibility_groundable_then_posterior", ev).tolist() == [0, 1]
 
 
@@ -293,19 +301,12 @@ def test_true_mechanisms_are_groundable_and_a_missing_plate_edge_is_not():
 
 
 def test_evidence_scores_and_their_reconstruction():
-    from linknet.structure.optimize import (
-        above_average_evidence,
-        evidence_of,
-        front_evidence,
-        hypothesis_log_likelihood,
-    )
-
     c = clean_four_bar()
     res = optimize(c, SMALL, seed=1)
     p = StructureProblem(c)
     sols = res.runs[0].solutions
     ev = evidence_of(c, sols)
-    again = front_evidence(p, ev.edge_present)
+    again = front_evidence(p, ev.edge_present, 1.5)
     assert np.array_equal(ev.joint_used, again.joint_used)
     assert np.array_equal(ev.groundable, again.groundable)
     js, es = p.joint_score, p.edge_score
@@ -318,3 +319,53 @@ def test_evidence_scores_and_their_reconstruction():
           + np.log(ce[present]).sum() + np.log(1 - ce[~present]).sum())
     const = np.log(1 - cj).sum() + np.log(1 - ce).sum()
     assert hypothesis_log_likelihood(ev)[r] == pytest.approx(ll - const)
+
+
+@pytest.mark.parametrize("constraints", ["graph", "naive"])
+def test_batched_runs_equal_the_runs_one_by_one(constraints):
+    # The runs of a batch draw from their own generators in the order of a lone run and share
+    # only the evaluation, so every run's final population, and the merged solutions, must be
+    # exactly those of the looped reference.
+    rng = np.random.default_rng(7)
+    sets = [noisy_candidates(MECHANISMS[name](), rng)[0] for name in ("four_bar", "watt", "stephenson")]
+    sets.append(clean_four_bar())
+    cfg = dataclasses.replace(SMALL, constraints=constraints, runs=3)
+    for c in sets:
+        seeds = run_seeds(11, cfg.runs)
+        params = NSGA2Parameters.from_config(cfg, c.num_joints)
+        batch = run_fast_nsga2_batch(StructureProblem(c, constraints), params, seeds)
+        for s, final in zip(seeds, batch):
+            X, F = run_fast_nsga2(StructureProblem(c, constraints), params, s)
+            assert np.array_equal(final.X, X) and np.array_equal(final.F, F)
+        a = optimize(c, cfg, seed=11, batched=True)
+        b = optimize(c, cfg, seed=11, batched=False)
+        assert _described(a.solutions) == _described(b.solutions) and len(a.solutions) > 0
+        for ra, rb in zip(a.runs, b.runs, strict=True):
+            assert ra.seed == rb.seed and _described(ra.solutions) == _described(rb.solutions)
+            assert (ra.evaluations, ra.distinct_evaluations) == (rb.evaluations, rb.distinct_evaluations)
+
+
+def _described(solutions):
+    return [(sorted(candidate_edges(s)), s.linkage.ground, s.feasible, s.objectives) for s in solutions]
+
+
+def test_config_names_only_registered_methods():
+    from linknet.config import config_from_dict
+    from linknet.errors import LinknetError
+
+    for key, registry in (("engine", ENGINES), ("ordering", ORDERING_RULES), ("ground", GROUND_RULES)):
+        assert getattr(config_from_dict({"optimizer": {key: registry.names()[0]}}).optimizer, key) \
+            == registry.names()[0]
+        with pytest.raises(LinknetError, match=f"key 'optimizer.{key}'") as err:
+            config_from_dict({"optimizer": {key: "nonesuch"}})
+        assert "\n" not in str(err.value) and "nonesuch" in str(err.value)
+
+
+def test_body_prior_reaches_the_ordering():
+    # the default prior is the config's; a prior of 0 leaves the likelihood alone
+    c = clean_four_bar()
+    a = optimize(c, SMALL, seed=2)
+    b = optimize(c, dataclasses.replace(SMALL, body_prior=1.5), seed=2)
+    assert _described(a.solutions) == _described(b.solutions)  # SMALL keeps the default
+    ev = front_evidence(StructureProblem(c), np.ones((1, len(c.edges)), bool), 0.0)
+    assert hypothesis_log_posterior(ev).tolist() == hypothesis_log_likelihood(ev).tolist()

@@ -38,17 +38,26 @@ Negative distances (rejected by the detector) count as zero evidence.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
+from pymoo.operators.survival.rank_and_crowding.metrics import get_crowding_function
+from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
+from pymoo.util.randomized_argsort import randomized_argsort
 
 from linknet.candidates import OBJECTIVE_NAMES, Candidates, Solution
-from linknet.config import OptimizerConfig
 from linknet.errors import LinknetError
+from linknet.mechanics.kinematics import kinematic_dof
 from linknet.mechanics.linkage import Linkage
+from linknet.registry import Registry
 from linknet.structure.constraints import GraphConstraintEvaluator, NaiveConstraintEvaluator, clique_matrices
+
+if TYPE_CHECKING:  # linknet.config imports this module's registries
+    from linknet.config import OptimizerConfig
 
 # ---------------------------------------------------------------------------------------------
 # 1-3. Genotype, masking, objectives
@@ -139,13 +148,29 @@ class StructureProblem:
 
         Shape: ``genes`` ``(P, L)`` bool.
         """
-        genes = np.asarray(genes, bool)
-        ph = self.phenotype(genes)
+        return self.evaluate_runs([genes])[0][0]
+
+    def evaluate_runs(self, genes: list[np.ndarray]) -> tuple[list[np.ndarray], list[int]]:
+        """The objectives of the populations of several independent runs, evaluated at once.
+
+        Each distinct phenotype of the union is evaluated once; the objectives of a phenotype do
+        not depend on the batch it is evaluated in (they are rounded, see :meth:`_objectives`),
+        so a run's objectives equal those it would get alone.
+
+        Shape: ``genes[r]`` ``(P_r, L)`` bool. Returns ``(F, distinct)``: ``F[r]`` ``(P_r, 5)``,
+        and ``distinct[r]`` the number of distinct phenotypes among run r's rows.
+        """
+        sizes = [len(g) for g in genes]
+        stacked = np.concatenate([np.asarray(g, bool).reshape(-1, self.n_var) for g in genes])
+        ph = self.phenotype(stacked)
         first, inverse = unique_rows(self.fitness_bits(ph))
-        self.evaluations += len(genes)
+        self.evaluations += len(stacked)
         self.distinct_evaluations += len(first)
         sub = Phenotype(ph.joint_on[first], ph.joint_used[first], ph.edge_present[first])
-        return self._objectives(sub)[inverse.ravel()]
+        F = self._objectives(sub)[inverse.ravel()]
+        bounds = np.cumsum([0] + sizes)
+        distinct = [len(np.unique(inverse[a:b])) for a, b in zip(bounds[:-1], bounds[1:])]
+        return [F[a:b] for a, b in zip(bounds[:-1], bounds[1:])], distinct
 
     def _objectives(self, ph: Phenotype) -> np.ndarray:
         used, present = ph.joint_used, ph.edge_present
@@ -232,10 +257,6 @@ def rank_and_crowding(F: np.ndarray, n_survive: int, rng: np.random.Generator):
     cut by crowding distance with random ties). Equal objective vectors share a front, so only
     the distinct vectors are sorted.
     """
-    from pymoo.operators.survival.rank_and_crowding.metrics import get_crowding_function
-    from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
-    from pymoo.util.randomized_argsort import randomized_argsort
-
     crowding_fn = get_crowding_function("cd")
     first, inverse = unique_rows(F)
     _, distinct_rank = NonDominatedSorting().do(F[first], return_rank=True)
@@ -289,42 +310,96 @@ def _new_rows(candidates: np.ndarray, existing: np.ndarray) -> np.ndarray:
     return first[inverse[own]] == own
 
 
+@dataclass(frozen=True, eq=False)
+class FinalPopulation:
+    """What one NSGA-II run ends with: the population ``X`` ``(mu, L)`` bool, its objectives
+    ``F`` ``(mu, 5)``, and how many individuals (``evaluations``) and distinct phenotypes within
+    each evaluated batch (``distinct_evaluations``) it evaluated."""
+
+    X: np.ndarray
+    F: np.ndarray
+    evaluations: int
+    distinct_evaluations: int
+
+
+class _RunState:
+    """One run of a batch: its own generator, population and survival ranks."""
+
+    def __init__(self, seed: int):
+        self.rng = np.random.default_rng(seed)
+        self.X = self.F = self.rank = self.crowd = None
+        self.evaluations = self.distinct = 0
+
+    def survive(self, X: np.ndarray, F: np.ndarray, n_survive: int) -> None:
+        survivors, self.rank, self.crowd = rank_and_crowding(F, n_survive, self.rng)
+        self.X, self.F = X[survivors], F[survivors]
+
+
+def _offspring(run: _RunState, params: NSGA2Parameters) -> np.ndarray:
+    """``(<= mu, L)`` new genotypes of one run: tournaments, uniform crossover, bit-flip mutation,
+    genotype duplicates (of the population and of each other) eliminated."""
+    rng, X = run.rng, run.X
+    mu, L = params.population, X.shape[1]
+    parts, n_have = [], 0
+    for _attempt in range(100):  # pymoo's n_max_iterations for filling the offspring
+        n_mate = math.ceil((mu - n_have) / 2)
+        t = _tournaments(len(X), 2 * n_mate, params.tournament, rng)
+        parents = tournament_winners(run.rank, run.crowd, t, rng).reshape(n_mate, 2)
+        a, b = X[parents[:, 0]], X[parents[:, 1]]
+        swap = ((rng.random((n_mate, L), dtype=np.float32) < 0.5)
+                & (rng.random((n_mate, 1)) < params.crossover_prob))
+        off = np.concatenate([np.where(swap, b, a), np.where(swap, a, b)])
+        off ^= rng.random(off.shape, dtype=np.float32) < params.mutation_prob
+        off = off[_new_rows(off, np.concatenate([X] + parts))][:mu - n_have]
+        parts.append(off)
+        n_have += len(off)
+        # A small genotype space (few candidates) runs out of new rows long before pymoo's
+        # 100 attempts; an attempt that adds nothing means the space near the parents is spent.
+        if n_have >= mu or len(off) == 0:
+            break
+    return np.concatenate(parts)
+
+
+def _evaluate_batch(problem: StructureProblem, runs: list[_RunState], genes: list[np.ndarray]):
+    F, distinct = problem.evaluate_runs(genes)
+    for run, g, d in zip(runs, genes, distinct):
+        run.evaluations += len(g)
+        run.distinct += d
+    return F
+
+
+def run_fast_nsga2_batch(problem: StructureProblem, params: NSGA2Parameters,
+                         seeds) -> list[FinalPopulation]:
+    """Independent NSGA-II runs, one per seed, as one batched loop over their populations.
+
+    Every run draws its random choices (sampling, tournaments, crossover, mutation, survival
+    ties) from its own generator in the same order as it would alone; only the evaluation of
+    the offspring is shared: all runs' offspring are evaluated in one call, each distinct
+    phenotype once. So a run's result does not depend on the batch it ran in, and a batch of
+    one is the plain run. Genotype duplicates are eliminated as stock pymoo does.
+    """
+    runs = [_RunState(s) for s in seeds]
+    mu, L = params.population, problem.n_var
+    initial = []
+    for run in runs:
+        X = run.rng.random((mu, L)) < 0.5
+        initial.append(X[_new_rows(X, X[:0])])
+    for run, X, F in zip(runs, initial, _evaluate_batch(problem, runs, initial)):
+        run.survive(X, F, len(X))
+    for _ in range(params.generations - 1):
+        offspring = [_offspring(run, params) for run in runs]
+        for run, off, F_off in zip(runs, offspring, _evaluate_batch(problem, runs, offspring)):
+            run.survive(np.concatenate([run.X, off]), np.concatenate([run.F, F_off]), mu)
+    return [FinalPopulation(r.X, r.F, r.evaluations, r.distinct) for r in runs]
+
+
 def run_fast_nsga2(problem: StructureProblem, params: NSGA2Parameters, seed: int):
-    """NSGA-II as one batched loop; genotype duplicates are eliminated as stock pymoo does.
+    """One NSGA-II run (a batch of one of :func:`run_fast_nsga2_batch`).
 
     Returns ``(X, F)``: the final population ``(mu, L)`` bool and its objectives ``(mu, 5)``.
     """
-    rng = np.random.default_rng(seed)
-    mu, L = params.population, problem.n_var
-    X = rng.random((mu, L)) < 0.5
-    X = X[_new_rows(X, X[:0])]
-    F = problem.evaluate(X)
-    survivors, rank, crowd = rank_and_crowding(F, len(X), rng)
-    X, F = X[survivors], F[survivors]
-    for _ in range(params.generations - 1):
-        parts, n_have = [], 0
-        for _attempt in range(100):  # pymoo's n_max_iterations for filling the offspring
-            n_mate = math.ceil((mu - n_have) / 2)
-            t = _tournaments(len(X), 2 * n_mate, params.tournament, rng)
-            parents = tournament_winners(rank, crowd, t, rng).reshape(n_mate, 2)
-            a, b = X[parents[:, 0]], X[parents[:, 1]]
-            swap = ((rng.random((n_mate, L), dtype=np.float32) < 0.5)
-                    & (rng.random((n_mate, 1)) < params.crossover_prob))
-            off = np.concatenate([np.where(swap, b, a), np.where(swap, a, b)])
-            off ^= rng.random(off.shape, dtype=np.float32) < params.mutation_prob
-            off = off[_new_rows(off, np.concatenate([X] + parts))][:mu - n_have]
-            parts.append(off)
-            n_have += len(off)
-            # A small genotype space (few candidates) runs out of new rows long before pymoo's
-            # 100 attempts; an attempt that adds nothing means the space near the parents is spent.
-            if n_have >= mu or len(off) == 0:
-                break
-        off = np.concatenate(parts)
-        merged_X = np.concatenate([X, off])
-        merged_F = np.concatenate([F, problem.evaluate(off)])
-        survivors, rank, crowd = rank_and_crowding(merged_F, mu, rng)
-        X, F = merged_X[survivors], merged_F[survivors]
-    return X, F
+    final = run_fast_nsga2_batch(problem, params, [seed])[0]
+    return final.X, final.F
 
 
 def run_pymoo_nsga2(problem: StructureProblem, params: NSGA2Parameters, seed: int):
@@ -332,6 +407,8 @@ def run_pymoo_nsga2(problem: StructureProblem, params: NSGA2Parameters, seed: in
 
     Returns ``(X, F)`` of the final population.
     """
+    # imported here: pymoo's algorithm modules add about 0.06 s (measured) to every start-up of
+    # the recognizer, for an engine only the reference study uses
     from pymoo.algorithms.moo.nsga2 import NSGA2
     from pymoo.core.problem import Problem
     from pymoo.operators.crossover.ux import UniformCrossover
@@ -363,17 +440,25 @@ def run_pymoo_nsga2(problem: StructureProblem, params: NSGA2Parameters, seed: in
     return np.asarray(res.pop.get("X"), bool), np.asarray(res.pop.get("F"), np.float64)
 
 
-ENGINES = {"fast": run_fast_nsga2, "pymoo": run_pymoo_nsga2}
+def run_pymoo_nsga2_batch(problem: StructureProblem, params: NSGA2Parameters,
+                          seeds) -> list[FinalPopulation]:
+    """:func:`run_pymoo_nsga2` for each seed in turn (stock pymoo has no batch of runs)."""
+    out = []
+    for s in seeds:
+        before, before_d = problem.evaluations, problem.distinct_evaluations
+        X, F = run_pymoo_nsga2(problem, params, s)
+        out.append(FinalPopulation(X, F, problem.evaluations - before,
+                                   problem.distinct_evaluations - before_d))
+    return out
+
+
+# An engine runs a batch of independent runs: (problem, params, seeds) -> [FinalPopulation].
+ENGINES: Registry[Callable] = Registry("optimizer engine")
+ENGINES.register("fast", run_fast_nsga2_batch)
+ENGINES.register("pymoo", run_pymoo_nsga2_batch)
 
 # ---------------------------------------------------------------------------------------------
 # 5. Distinct solutions, ordering, ground pivots
-
-
-def crowding_distance(F: np.ndarray) -> np.ndarray:
-    """pymoo's NSGA-II crowding distance of a set of objective vectors (inf at the extremes)."""
-    from pymoo.operators.survival.rank_and_crowding.metrics import get_crowding_function
-
-    return get_crowding_function("cd").do(np.asarray(F, np.float64), n_remove=0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -382,7 +467,8 @@ class FrontEvidence:
 
     Shape: ``joint_used`` ``(S, N)``, ``edge_present`` ``(S, M)`` bool; ``joint_score`` ``(N,)``,
     ``edge_score`` ``(M,)`` normalised confidences; ``groundable`` ``(S,)`` bool, see
-    :func:`groundable`; ``bodies`` ``(S,)`` the number of maximal cliques (rigid bodies).
+    :func:`groundable`; ``bodies`` ``(S,)`` the number of maximal cliques (rigid bodies);
+    ``body_prior`` the prior cost of one rigid body in nats (:func:`hypothesis_log_posterior`).
     """
 
     joint_used: np.ndarray
@@ -391,6 +477,7 @@ class FrontEvidence:
     edge_score: np.ndarray
     groundable: np.ndarray
     bodies: np.ndarray
+    body_prior: float
 
 
 def groundable(num_joints: int, bodies) -> bool:
@@ -408,17 +495,6 @@ def groundable(num_joints: int, bodies) -> bool:
     return bool(g >= 2 and int((c == 1).sum()) <= g)
 
 
-def above_average_evidence(ev: FrontEvidence) -> np.ndarray:
-    """``(S,)``: summed normalised confidence above the image's mean, over used joints and edges.
-
-    A used candidate adds ``s - mean(s)`` of its family: a detection stronger than the average
-    one speaks for the hypothesis, a weaker one against it. It is invariant to the scale and the
-    offset of the detector's confidences.
-    """
-    js, es = ev.joint_score, ev.edge_score
-    return (ev.joint_used @ (js - js.mean())) + (ev.edge_present @ (es - es.mean()))
-
-
 def hypothesis_log_likelihood(ev: FrontEvidence, clip: float = 0.02) -> np.ndarray:
     """``(S,)``: log-likelihood of each hypothesis when every candidate is an independent
     Bernoulli event with probability its normalised confidence (clipped to [clip, 1 - clip]):
@@ -432,14 +508,9 @@ def hypothesis_log_likelihood(ev: FrontEvidence, clip: float = 0.02) -> np.ndarr
     return (ev.joint_used @ np.log(js / (1 - js))) + (ev.edge_present @ np.log(es / (1 - es)))
 
 
-# Prior cost of one rigid body, in nats (the study in bench/bench_optimize.py --study: top-1 on
-# the selection set 0.50 at 0 and 0.69 from 1 to 2, on two held-out sets 0.45 / 0.55 at 0 and
-# 0.74 / 0.74 at 1.5).
-BODY_LOG_PRIOR = 1.5
-
-
-def hypothesis_log_posterior(ev: FrontEvidence, body_cost: float = BODY_LOG_PRIOR) -> np.ndarray:
-    """``(S,)``: :func:`hypothesis_log_likelihood` plus a log prior of ``-body_cost`` per rigid body.
+def hypothesis_log_posterior(ev: FrontEvidence, body_cost: float | None = None) -> np.ndarray:
+    """``(S,)``: :func:`hypothesis_log_likelihood` plus a log prior of ``-body_cost`` per rigid body
+    (default ``ev.body_prior``, ``optimizer.body_prior`` of the config).
 
     Independent evidence alone favours any feasible hypothesis that adds a moderately confident
     false detection: a dyad (two binary links and a pivot) hung on a true joint keeps one degree
@@ -448,63 +519,30 @@ def hypothesis_log_posterior(ev: FrontEvidence, body_cost: float = BODY_LOG_PRIO
     mechanism unless the extra detections outweigh ``body_cost`` nats a body (Occam's razor; the
     drawings the recognizer meets are four-, six- and eight-bars).
     """
+    body_cost = ev.body_prior if body_cost is None else body_cost
     return hypothesis_log_likelihood(ev) - body_cost * ev.bodies
 
 
-def _normalised_sum(F):
-    lo, hi = F.min(axis=0), F.max(axis=0)
-    span = np.where(hi > lo, hi - lo, 1.0)
-    return ((F - lo) / span)[:, :4].sum(axis=1)
-
-
-# Each rule maps the minimised objectives F (S, 5) of a front's distinct solutions (and their
-# FrontEvidence) to sort keys, compared left to right, smallest first. All but "sum_all" put the
-# solutions that satisfy the most constraints first (f5 is minus the satisfied fraction). The
-# default was chosen by measured top-1 accuracy (bench/bench_optimize.py --study).
-ORDERING_RULES = {
-    "feasibility_then_sum": lambda F, ev: [F[:, 4], F[:, :4].sum(axis=1)],
-    "feasibility_then_normalised_sum": lambda F, ev: [F[:, 4], _normalised_sum(F)],
-    "feasibility_then_confidence": lambda F, ev: [F[:, 4], F[:, 0] + F[:, 1]],
-    "feasibility_then_residual": lambda F, ev: [F[:, 4], F[:, 2] + F[:, 3]],
-    "feasibility_then_crowding": lambda F, ev: [F[:, 4], -crowding_distance(F)],
-    "feasibility_then_evidence": lambda F, ev: [F[:, 4], -above_average_evidence(ev)],
-    "feasibility_groundable_then_evidence": lambda F, ev: [
-        F[:, 4], ~ev.groundable, -above_average_evidence(ev)],
-    "feasibility_then_likelihood": lambda F, ev: [F[:, 4], -hypothesis_log_likelihood(ev)],
-    "feasibility_groundable_then_likelihood": lambda F, ev: [
-        F[:, 4], ~ev.groundable, -hypothesis_log_likelihood(ev)],
-    "feasibility_groundable_then_posterior": lambda F, ev: [
-        F[:, 4], ~ev.groundable, -hypothesis_log_posterior(ev)],
-    "feasibility_groundable_then_confidence": lambda F, ev: [
-        F[:, 4], ~ev.groundable, F[:, 0] + F[:, 1]],
-    "sum_all": lambda F, ev: [F.sum(axis=1)],
-}
+# Each rule maps the minimised objectives F (S, 5) of a front's distinct solutions and their
+# FrontEvidence to sort keys, compared left to right, smallest first; both put the solutions that
+# satisfy the most constraints first (f5 is minus the satisfied fraction). The default was chosen
+# by measured top-1 accuracy among the rules of bench/bench_optimize.py --study; the paper states
+# no ordering, and "feasibility_then_sum" (the summed objectives) is the plain reading of it.
+ORDERING_RULES: Registry[Callable] = Registry("ordering rule")
+ORDERING_RULES.register("feasibility_then_sum", lambda F, ev: [F[:, 4], F[:, :4].sum(axis=1)])
+ORDERING_RULES.register("feasibility_groundable_then_posterior", lambda F, ev: [
+    F[:, 4], ~ev.groundable, -hypothesis_log_posterior(ev)])
 DEFAULT_ORDERING = "feasibility_groundable_then_posterior"
 
 
-def front_evidence(problem: "StructureProblem", edge_present: np.ndarray) -> FrontEvidence:
+def front_evidence(problem: StructureProblem, edge_present: np.ndarray,
+                   body_prior: float) -> FrontEvidence:
     """:class:`FrontEvidence` of distinct masked solutions given by their counted edges."""
     used = (edge_present.astype(np.float32) @ problem.incidence) > 0
     cliques = [clique_matrices(problem.num_joints, problem.edges[row]).cliques for row in edge_present]
     ground_ok = np.array([groundable(problem.num_joints, c) for c in cliques], bool)
     return FrontEvidence(used, edge_present, problem.joint_score, problem.edge_score, ground_ok,
-                         np.array([len(c) for c in cliques], np.int64))
-
-
-def evidence_of(candidates: Candidates, solutions) -> FrontEvidence:
-    """:class:`FrontEvidence` of solutions of ``candidates`` (to re-order them by another rule)."""
-    index = {(int(i), int(j)): k for k, (i, j) in enumerate(candidates.edges.tolist())}
-    present = np.zeros((len(solutions), len(candidates.edges)), bool)
-    for r, s in enumerate(solutions):
-        present[r, [index[e] for e in candidate_edges(s)]] = True
-    n = candidates.num_joints
-    used = np.zeros((len(solutions), n), bool)
-    for r, s in enumerate(solutions):
-        used[r, list(s.candidate_joints)] = True
-    ground_ok = np.array([groundable(s.linkage.num_joints, s.linkage.bodies) for s in solutions], bool)
-    return FrontEvidence(used, present, normalised_confidence(candidates.joint_confidence),
-                         normalised_confidence(candidates.edge_confidence), ground_ok,
-                         np.array([len(s.linkage.bodies) for s in solutions], np.int64))
+                         np.array([len(c) for c in cliques], np.int64), float(body_prior))
 
 
 def order_solutions(F: np.ndarray, rule: str = DEFAULT_ORDERING,
@@ -514,16 +552,18 @@ def order_solutions(F: np.ndarray, rule: str = DEFAULT_ORDERING,
     Ties fall back to the input order (which is deterministic: by phenotype bits).
     Shape: ``F`` ``(S, 5)`` minimised objectives; returns ``(S,)``.
     """
-    if rule not in ORDERING_RULES:
-        raise LinknetError(f"unknown ordering rule {rule!r} (one of {sorted(ORDERING_RULES)})")
     if len(F) == 0:
         return np.zeros(0, np.int64)
-    keys = ORDERING_RULES[rule](np.asarray(F, np.float64), evidence)
+    return order_by_keys(ORDERING_RULES.get(rule)(np.asarray(F, np.float64), evidence))
+
+
+def order_by_keys(keys) -> np.ndarray:
+    """Permutation sorting by ``keys`` (``(S,)`` arrays) left to right, smallest first, keys
+    rounded to 12 decimals so that values equal up to rounding tie; ties keep the input order."""
     keys = [np.round(np.asarray(k, np.float64), 12) for k in keys]
     return np.lexsort(keys[::-1])  # lexsort sorts by its last key first
 
 
-GROUND_RULES = ("single_clique", "single_clique_or_frame_body", "mobility_search")
 DEFAULT_GROUND = "mobility_search"
 
 
@@ -565,21 +605,24 @@ def infer_ground(joints, edges, rule: str = DEFAULT_GROUND, max_sets: int = 64) 
         rule: one of :data:`GROUND_RULES`.
         max_sets: most candidate sets ``mobility_search`` tries.
     """
-    if rule not in GROUND_RULES:
-        raise LinknetError(f"unknown ground rule {rule!r} (one of {list(GROUND_RULES)})")
     joints = np.asarray(joints, np.float64).reshape(-1, 2)
     m = clique_matrices(len(joints), edges)
-    counts = m.C.sum(axis=1)
-    single = tuple(int(v) for v in np.flatnonzero(counts == 1))
-    if rule == "single_clique":
-        return single if len(single) >= 2 else ()
-    if rule == "mobility_search":
-        g = required_ground_pivots(len(joints), m.cliques)
-        if g >= 2 and g == len(single):
-            return single
-        found = _mobility_search(joints, edges, m, single, g, max_sets) if g >= 2 else None
-        if found is not None:
-            return found
+    single = tuple(int(v) for v in np.flatnonzero(m.C.sum(axis=1) == 1))
+    return GROUND_RULES.get(rule)(joints, edges, m, single, max_sets)
+
+
+# A ground rule maps (joints, edges, clique matrices, free ends, max_sets) to the pivots; the
+# rules are described in :func:`infer_ground`.
+GROUND_RULES: Registry[Callable] = Registry("ground rule")
+
+
+@GROUND_RULES.register("single_clique")
+def _single_clique(joints, edges, m, single, max_sets):
+    return single if len(single) >= 2 else ()
+
+
+@GROUND_RULES.register("single_clique_or_frame_body")
+def _single_clique_or_frame_body(joints, edges, m, single, max_sets):
     if len(single) >= 2:
         return single
     frames = [b for b in m.cliques if Linkage(joints, edges, b).mobility() == 1]
@@ -588,11 +631,18 @@ def infer_ground(joints, edges, rule: str = DEFAULT_GROUND, max_sets: int = 64) 
     return tuple(max(frames, key=lambda b: (joints[list(b), 1].mean(), len(b))))
 
 
+@GROUND_RULES.register("mobility_search")
+def _mobility_search_or_frame_body(joints, edges, m, single, max_sets):
+    g = required_ground_pivots(len(joints), m.cliques)
+    if g >= 2 and g == len(single):
+        return single
+    found = _mobility_search(joints, edges, m, single, g, max_sets) if g >= 2 else None
+    if found is not None:
+        return found
+    return _single_clique_or_frame_body(joints, edges, m, single, max_sets)
+
+
 def _mobility_search(joints, edges, m, single, g, max_sets):
-    import itertools
-
-    from linknet.mechanics.kinematics import kinematic_dof
-
     in_body = [int(v) for v in np.flatnonzero(m.C.sum(axis=1) > 0)]
     if g > len(single):
         rest = [v for v in in_body if v not in single]
@@ -667,10 +717,14 @@ def solution_rank(solutions, true_edges) -> int | None:
 
 def distinct_solutions(problem: StructureProblem, X: np.ndarray, F: np.ndarray,
                        ordering: str = DEFAULT_ORDERING, ground: str = DEFAULT_GROUND,
-                       only_first_front: bool = True) -> list[Solution]:
-    """The distinct non-empty masked mechanisms of the first front of ``(X, F)``, best first."""
-    from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
+                       only_first_front: bool = True, body_prior: float = 1.5,
+                       cache: dict | None = None) -> list[Solution]:
+    """The distinct non-empty masked mechanisms of the first front of ``(X, F)``, best first.
 
+    ``cache`` (a dict kept by the caller) holds the :class:`Solution` of every mechanism made so
+    far, keyed by its counted edges: the runs' fronts and their union share most mechanisms, and
+    a mechanism's solution (objectives, bodies, ground pivots) depends on nothing else.
+    """
     if len(X) == 0:
         return []
     if only_first_front:
@@ -684,10 +738,14 @@ def distinct_solutions(problem: StructureProblem, X: np.ndarray, F: np.ndarray,
     # masked phenotype, where joint_on == joint_used, so equal mechanisms score equally)
     sub = Phenotype(ph.joint_used[first], ph.joint_used[first], present[first])
     Fd = problem._objectives(sub)
-    order = order_solutions(Fd, ordering, front_evidence(problem, present[first]))
+    order = order_solutions(Fd, ordering, front_evidence(problem, present[first], body_prior))
+    cache = {} if cache is None else cache
     out = []
     for r in order:
-        out.append(_solution(problem, present[first[r]], Fd[r], ground))
+        key = (ground, np.packbits(present[first[r]]).tobytes())
+        if key not in cache:
+            cache[key] = _solution(problem, present[first[r]], Fd[r], ground)
+        out.append(cache[key])
     return out
 
 
@@ -714,28 +772,23 @@ def run_seeds(seed: int, runs: int) -> tuple[int, ...]:
     return tuple(int(s) for s in np.random.SeedSequence(int(seed)).generate_state(runs))
 
 
-def optimize(candidates: Candidates, config: OptimizerConfig | None = None, seed: int = 0,
-             progress: bool = False) -> OptimizationResult:
+def optimize(candidates: Candidates, config: OptimizerConfig, seed: int = 0,
+             progress: bool = False, batched: bool = True) -> OptimizationResult:
     """Structure optimization h3: ``config.runs`` NSGA-II runs over the candidates.
 
     Args:
         candidates: joints and connections with detector confidences.
-        config: constraints, engine, Table 2 parameters, runs, ordering and ground rules.
+        config: constraints, engine, Table 2 parameters, runs, ordering and ground rules, body
+            prior.
         seed: the run seeds are drawn from it and recorded in the result.
-        progress: show a tqdm bar over the runs.
+        progress: show a tqdm bar over the runs (they then run one at a time).
+        batched: run all seeds as one batch of the engine (the runs are independent and each
+            draws from its own generator, so the result is the same as with ``False``, the
+            runs one after another, the reference; only the time differs).
 
     Returns: :class:`OptimizationResult`; with fewer than two joints or no connection there is
     nothing to optimise and every solution list is empty.
     """
-    config = config or OptimizerConfig()
-    if config.engine not in ENGINES:
-        raise LinknetError(f"unknown optimizer engine {config.engine!r} (expected 'fast' or 'pymoo')")
-    if config.ordering not in ORDERING_RULES:
-        raise LinknetError(f"unknown ordering rule {config.ordering!r} (one of {sorted(ORDERING_RULES)})")
-    if config.ground not in GROUND_RULES:
-        raise LinknetError(f"unknown ground rule {config.ground!r} (one of {list(GROUND_RULES)})")
-    if config.constraints not in ("graph", "naive"):
-        raise LinknetError(f"unknown constraints {config.constraints!r} (expected 'graph' or 'naive')")
     seeds = run_seeds(seed, config.runs)
     common = dict(seed=int(seed), constraints=config.constraints, engine=config.engine,
                   ordering=config.ordering)
@@ -743,96 +796,32 @@ def optimize(candidates: Candidates, config: OptimizerConfig | None = None, seed
         return OptimizationResult((), tuple(RunResult(s, (), 0.0, 0, 0) for s in seeds), **common)
     problem = StructureProblem(candidates, config.constraints, config.min_joint_distance)
     params = NSGA2Parameters.from_config(config, candidates.num_joints)
-    engine = ENGINES[config.engine]
-    runs, finals = [], []
-    iterator = seeds
+    engine = ENGINES.get(config.engine)
+    batches = [seeds] if batched and not progress else [[s] for s in seeds]
     if progress:
+        # imported here: tqdm adds about 0.2 s to the recognizer's start-up and only studies ask
         from tqdm import tqdm
 
-        iterator = tqdm(seeds, desc="NSGA-II runs")
-    for s in iterator:
-        before, before_d = problem.evaluations, problem.distinct_evaluations
+        batches = tqdm(batches, desc="NSGA-II runs")
+    cache: dict = {}
+    runs, finals = [], []
+    for batch in batches:
         t0 = time.perf_counter()
-        X, F = engine(problem, params, s)
-        sols = distinct_solutions(problem, X, F, config.ordering, config.ground)
-        runs.append(RunResult(s, tuple(sols), time.perf_counter() - t0,
-                              problem.evaluations - before, problem.distinct_evaluations - before_d))
-        front = _first_front(F)
-        finals.append((X[front], F[front]))
+        populations = engine(problem, params, batch)
+        solved = [distinct_solutions(problem, p.X, p.F, config.ordering, config.ground,
+                                     body_prior=config.body_prior, cache=cache) for p in populations]
+        # a batch's time is shared evenly by its runs
+        seconds = (time.perf_counter() - t0) / len(batch)
+        for s, p, sols in zip(batch, populations, solved):
+            runs.append(RunResult(s, tuple(sols), seconds, p.evaluations, p.distinct_evaluations))
+            front = _first_front(p.F)
+            finals.append((p.X[front], p.F[front]))
     X = np.concatenate([x for x, _ in finals])
     F = np.concatenate([f for _, f in finals])
-    merged = distinct_solutions(problem, X, F, config.ordering, config.ground)
+    merged = distinct_solutions(problem, X, F, config.ordering, config.ground,
+                                body_prior=config.body_prior, cache=cache)
     return OptimizationResult(tuple(merged), tuple(runs), **common)
 
 
 def _first_front(F: np.ndarray) -> np.ndarray:
-    from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
-
     return NonDominatedSorting().do(F, only_non_dominated_front=True)
-
-
-# ---------------------------------------------------------------------------------------------
-# Candidates made from labels, to test the optimizer without the detectors
-
-
-def noisy_candidates(linkage: Linkage, rng: np.random.Generator, false_joints: int | None = None,
-                     false_edges: int | None = None, true_confidence=(1.0, 0.25),
-                     false_confidence=(0.55, 0.25), min_distance: float = 20.0,
-                     margin: float = 60.0) -> tuple[Candidates, np.ndarray]:
-    """Candidates as the vision stages would give them for a labelled mechanism.
-
-    True joints and true edges get confidences drawn from ``N(true_confidence)``, false ones from
-    ``N(false_confidence)`` (the two overlap), all clipped to at least 0.02. False joints lie
-    uniformly in the mechanism's bounding box grown by ``margin`` pixels, at least
-    ``min_distance`` from every other joint; each has at least one false edge (the unused-joint
-    filter h2 removes joints without one), and the other false edges join random pairs that are
-    not true edges (true joints included, e.g. a four-bar's diagonal). Joint order is shuffled.
-
-    Args:
-        linkage: the labelled mechanism.
-        rng: the random source.
-        false_joints: how many; default half the true joints, rounded.
-        false_edges: how many at least; default half the true edges, rounded.
-
-    Returns: ``(candidates, true_index)``: ``true_index[i]`` is the candidate index of true joint
-    i, so the true mechanism's candidate edges are ``true_index[linkage.edges]``.
-    """
-    n_true = linkage.num_joints
-    n_false = int(round(0.5 * n_true)) if false_joints is None else int(false_joints)
-    n_false_edges = int(round(0.5 * len(linkage.edges))) if false_edges is None else int(false_edges)
-    pts = [p for p in linkage.joints]
-    lo, hi = linkage.joints.min(axis=0) - margin, linkage.joints.max(axis=0) + margin
-    for _ in range(1000 * max(n_false, 1)):
-        if len(pts) == n_true + n_false:
-            break
-        p = rng.uniform(lo, hi)
-        if np.min(np.linalg.norm(np.asarray(pts) - p, axis=1)) >= min_distance:
-            pts.append(p)
-    n = len(pts)
-    true_edges = set(linkage.edges)
-    pairs = set()
-    for f in range(n_true, n):
-        while True:
-            o = int(rng.integers(n))
-            pair = (min(f, o), max(f, o))
-            if o != f and pair not in pairs:
-                pairs.add(pair)
-                break
-    free = [(i, j) for i in range(n) for j in range(i + 1, n) if (i, j) not in true_edges and (i, j) not in pairs]
-    extra = max(0, n_false_edges - len(pairs))
-    for k in rng.permutation(len(free))[:extra]:
-        pairs.add(free[k])
-
-    def draw(mean_sd, size):
-        return np.clip(rng.normal(mean_sd[0], mean_sd[1], size), 0.02, None)
-
-    joint_conf = np.concatenate([draw(true_confidence, n_true), draw(false_confidence, n - n_true)])
-    edges = list(true_edges) + sorted(pairs)
-    edge_conf = np.concatenate([draw(true_confidence, len(true_edges)), draw(false_confidence, len(pairs))])
-    perm = rng.permutation(n)  # perm[new] = old
-    new_of = np.empty(n, np.int64)
-    new_of[perm] = np.arange(n)
-    e = np.sort(new_of[np.asarray(edges, np.int64)], axis=1)
-    order = np.lexsort((e[:, 1], e[:, 0]))
-    cands = Candidates(np.asarray(pts)[perm], joint_conf[perm], e[order], edge_conf[order])
-    return cands, new_of[:n_true]
