@@ -9,12 +9,12 @@ Seconds are the child's CPU time (``time.process_time``), which on one thread is
 core and, unlike wall time, does not grow when other jobs share the machine.
 
 ``python bench/bench_optimize.py --study`` measures, on noisy candidates made from labelled random
-mechanisms (``noisy_candidates`` below), the solved / top-1 / top-5 rates of both
-engines on the same candidate sets, the top-1 rate of every ordering rule of
-``all_rules()`` (the library's ``ORDERING_RULES`` and the study's own) (the ordering only re-sorts each run's distinct solutions,
+mechanisms (:func:`noisy_candidates`), the solved / top-1 / top-5 rates of both engines on the
+same candidate sets, the top-1 rate of every ordering rule of :func:`all_rules` (the library's
+``ORDERING_RULES`` and the study's own; the ordering only re-sorts each run's distinct solutions,
 so all rules are scored on the same runs), and the top-1 rate of the default rule for several
-prior costs of a body (``optimizer.body_prior``; chosen on ``--seed 0``, checked on ``--seed 1000`` and
-``--seed 2000``). Prints one JSON object.
+prior costs of a body (``optimizer.body_prior``; chosen on ``--seed 0``, checked on ``--seed
+1000`` and ``--seed 2000``). Prints one JSON object. ``--sets`` and ``--runs`` shrink it.
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from pymoo.operators.survival.rank_and_crowding.metrics import get_crowding_function
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))  # this checkout's linknet, not an installed one

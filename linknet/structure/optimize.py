@@ -209,12 +209,13 @@ def unique_rows(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """
     if A.dtype == bool:
         packed = np.packbits(A, axis=1)
-        pad = (-packed.shape[1]) % 8
-        packed = np.pad(packed, ((0, 0), (0, pad)))
-        A = np.ascontiguousarray(packed).view(np.uint64)
+        words = np.zeros((len(packed), -(-packed.shape[1] // 8) * 8), np.uint8)
+        words[:, :packed.shape[1]] = packed
+        A = words.view(np.uint64)
     if len(A) == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    order = np.lexsort(A.T[::-1])
+    # one key: a stable argsort is the same permutation as lexsort, and faster
+    order = np.argsort(A[:, 0], kind="stable") if A.shape[1] == 1 else np.lexsort(A.T[::-1])
     s = A[order]
     new = np.ones(len(A), bool)
     new[1:] = np.any(s[1:] != s[:-1], axis=1)

@@ -1,0 +1,108 @@
+"""The recognizer end to end on 10 generated 800 x 600 textbook figures (issue target: <= 0.8 s an image).
+
+Each image goes through what ``linknet recognize`` does to it: read and prepare the file, the
+vision stages g1-h2 (:func:`linknet.pipeline.candidates`), then the optimizer h3 on the shipped
+``linknet/models/textbook.pt``. ``seconds`` runs the optimizer's runs as one batch (the default);
+``reference_seconds`` runs the same five runs one after another (``optimize(..., batched=False)``),
+which gives the same solutions (checked here on every image). Both paths run on the same images
+in one process, alternating, and the best of the repeats of each image is kept (the machine is
+shared, so only the ratio means much). ``optimizer_*`` are the optimizer's share alone;
+``startup_seconds`` is a fresh interpreter importing the recognizer and loading the model, which
+``linknet recognize`` pays once per call: ``per_image_with_startup`` spreads it over the 10 images.
+
+    python bench/bench_end_to_end.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))  # this checkout's linknet, not an installed one
+
+from PIL import Image  # noqa: E402
+
+from linknet.config import Config  # noqa: E402
+from linknet.data.datasets import make_sample, split_plan  # noqa: E402
+from linknet.interface.recognize import load_default_model, prepare_image  # noqa: E402
+from linknet.pipeline import candidates  # noqa: E402
+from linknet.structure.optimize import candidate_edges, optimize  # noqa: E402
+
+IMAGES = 10
+SEED = 4242  # not a training seed: the figures are new to the model
+STARTUP = ("import time; t = time.perf_counter(); "
+           "from linknet.interface.recognize import load_default_model, recognize_file; "
+           "load_default_model('textbook'); print(time.perf_counter() - t)")
+
+
+def figures(folder: Path, count: int = IMAGES) -> list[Path]:
+    """``count`` textbook figures of the data engine, written as PNG files into ``folder``."""
+    config = Config()
+    paths = []
+    for k, (name, subset) in enumerate(split_plan("textbook", config, count)):
+        rendering, _ = make_sample("textbook", k, subset, config, SEED)
+        path = folder / f"{name}.png"
+        Image.fromarray(rendering.image).save(path)
+        paths.append(path)
+    return paths
+
+
+def _recognize(model, path: Path, batched: bool):
+    t0 = time.perf_counter()
+    prep = prepare_image(path)
+    cands = candidates(model, prep.grey)
+    t1 = time.perf_counter()
+    result = optimize(cands, model.config.optimizer, seed=0, batched=batched)
+    t2 = time.perf_counter()
+    return t2 - t0, t2 - t1, [sorted(candidate_edges(s)) for s in result.solutions]
+
+
+def _startup() -> float:
+    out = subprocess.run([sys.executable, "-c", STARTUP], cwd=ROOT, check=True, capture_output=True,
+                         text=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def run(quick: bool = False) -> dict:
+    repeats = 1 if quick else 2
+    model = load_default_model("textbook")
+    best = {True: [float("inf")] * IMAGES, False: [float("inf")] * IMAGES}
+    best_opt = {True: [float("inf")] * IMAGES, False: [float("inf")] * IMAGES}
+    same = True
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = figures(Path(tmp))
+        for r in range(repeats):
+            for k, path in enumerate(paths):
+                order = (True, False) if (r + k) % 2 == 0 else (False, True)
+                found = {}
+                for batched in order:
+                    total, opt, found[batched] = _recognize(model, path, batched)
+                    best[batched][k] = min(best[batched][k], total)
+                    best_opt[batched][k] = min(best_opt[batched][k], opt)
+                same &= found[True] == found[False]
+    startup = _startup()
+    per_image = sum(best[True]) / IMAGES
+    return {"end_to_end_10_textbook": {
+        "seconds": per_image, "reference_seconds": sum(best[False]) / IMAGES,
+        "optimizer_seconds": sum(best_opt[True]) / IMAGES,
+        "optimizer_reference_seconds": sum(best_opt[False]) / IMAGES,
+        "startup_seconds": startup, "per_image_with_startup": per_image + startup / IMAGES,
+        "images": IMAGES, "repeats": repeats, "same_solutions": bool(same)}}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="one repeat")
+    args = p.parse_args(argv)
+    print(json.dumps(run(quick=args.quick)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
