@@ -3,7 +3,9 @@
 Each ``bench/bench_*.py`` defines ``run(quick: bool) -> dict`` mapping benchmark names to
 ``{"seconds": s, "reference_seconds": r}`` measured side by side in the same process (these
 machines are shared and noisy, so only ratios taken in one run mean anything). This script adds
-``ratio = r / s`` and prints the merged object as its last line.
+``ratio = r / s`` and prints the merged object as its last line. ``bench_end_to_end`` (the
+recognizer on 10 textbook figures, batched optimizer runs against the runs in a loop) needs the
+shipped ``linknet/models/textbook.pt``.
 
     python bench/run.py [--only NAME ...] [--quick]
 """
