@@ -42,3 +42,14 @@ def test_train_script_rejects_unknown_keys(tmp_path):
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == [done.stderr.strip()]
     assert "unknown config key 'joints.bogus'" in done.stderr
+
+
+@pytest.mark.parametrize("style", ["textbook", "sketch"])
+def test_shipped_checkpoint_is_what_its_config_trains(style):
+    """The shipped model's config is its resolved configs/STYLE.yaml, key for key: it was made by
+    `python train.py --config configs/STYLE.yaml` with this code's schema (retrain it after a
+    config change; loading fills nothing in)."""
+    from linknet.config import config_to_dict
+
+    model = load_model(ROOT / "linknet" / "models" / f"{style}.pt")
+    assert config_to_dict(model.config) == config_to_dict(load_config(ROOT / "configs" / f"{style}.yaml"))
