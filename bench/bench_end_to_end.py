@@ -10,7 +10,7 @@ shared, so only the ratio means much). ``optimizer_*`` are the optimizer's share
 ``startup_seconds`` is a fresh interpreter importing the recognizer and loading the model, which
 ``linknet recognize`` pays once per call: ``per_image_with_startup`` spreads it over the 10 images.
 
-    python bench/bench_end_to_end.py [--quick]
+    python bench/bench_end_to_end.py [--quick] [--checkpoint MODEL.pt]
 """
 
 from __future__ import annotations
@@ -31,14 +31,16 @@ from PIL import Image  # noqa: E402
 from linknet.config import Config  # noqa: E402
 from linknet.data.datasets import make_sample, split_plan  # noqa: E402
 from linknet.interface.recognize import load_default_model, prepare_image  # noqa: E402
-from linknet.pipeline import candidates  # noqa: E402
+from linknet.pipeline import candidates, load_model  # noqa: E402
 from linknet.structure.optimize import candidate_edges, optimize  # noqa: E402
 
 IMAGES = 10
 SEED = 4242  # not a training seed: the figures are new to the model
-STARTUP = ("import time; t = time.perf_counter(); "
+STARTUP = ("import sys, time; t = time.perf_counter(); "
            "from linknet.interface.recognize import load_default_model, recognize_file; "
-           "load_default_model('textbook'); print(time.perf_counter() - t)")
+           "from linknet.pipeline import load_model; "
+           "load_model(sys.argv[1]) if len(sys.argv) > 1 else load_default_model('textbook'); "
+           "print(time.perf_counter() - t)")
 
 
 def figures(folder: Path, count: int = IMAGES) -> list[Path]:
@@ -63,15 +65,16 @@ def _recognize(model, path: Path, batched: bool):
     return t2 - t0, t2 - t1, [sorted(candidate_edges(s)) for s in result.solutions]
 
 
-def _startup() -> float:
-    out = subprocess.run([sys.executable, "-c", STARTUP], cwd=ROOT, check=True, capture_output=True,
+def _startup(checkpoint: str | None) -> float:
+    out = subprocess.run([sys.executable, "-c", STARTUP] + ([str(checkpoint)] if checkpoint else []), cwd=ROOT, check=True, capture_output=True,
                          text=True)
     return float(out.stdout.strip().splitlines()[-1])
 
 
-def run(quick: bool = False) -> dict:
+def run(quick: bool = False, checkpoint: str | None = None) -> dict:
+    """Times the 10 figures (see the module docstring); ``checkpoint`` instead of the shipped model."""
     repeats = 1 if quick else 2
-    model = load_default_model("textbook")
+    model = load_model(checkpoint) if checkpoint else load_default_model("textbook")
     best = {True: [float("inf")] * IMAGES, False: [float("inf")] * IMAGES}
     best_opt = {True: [float("inf")] * IMAGES, False: [float("inf")] * IMAGES}
     same = True
@@ -86,7 +89,7 @@ def run(quick: bool = False) -> dict:
                     best[batched][k] = min(best[batched][k], total)
                     best_opt[batched][k] = min(best_opt[batched][k], opt)
                 same &= found[True] == found[False]
-    startup = _startup()
+    startup = _startup(checkpoint)
     per_image = sum(best[True]) / IMAGES
     return {"end_to_end_10_textbook": {
         "seconds": per_image, "reference_seconds": sum(best[False]) / IMAGES,
@@ -99,8 +102,9 @@ def run(quick: bool = False) -> dict:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="one repeat")
+    p.add_argument("--checkpoint", default=None, help="a model file instead of the shipped textbook model")
     args = p.parse_args(argv)
-    print(json.dumps(run(quick=args.quick)))
+    print(json.dumps(run(quick=args.quick, checkpoint=args.checkpoint)))
     return 0
 
 
