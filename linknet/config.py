@@ -22,6 +22,9 @@ import yaml
 from linknet.errors import LinknetError
 from linknet.evaluation.metrics import MATCH_FRACTION
 from linknet.fileio import atomic_write_bytes
+from linknet.registry import choice
+from linknet.vision.bodies import BODY_METHODS
+from linknet.vision.joints import JOINT_METHODS
 
 
 @dataclass(frozen=True)
@@ -76,7 +79,7 @@ class FeatureConfig:
 class JointConfig:
     """Joint detector g1: SVM or CSVM (section 5.1)."""
 
-    method: Literal["svm", "csvm"] = "svm"
+    method: str = choice(JOINT_METHODS, "svm")
     foreground: bool = True
     svm_c: float = 0.1               # chosen on held-out training families (atlas_scan, simulator)
     epochs: int = 30
@@ -118,7 +121,7 @@ class BodyConfig:
     (svm4 plus the joint the pair's path passes) and svm7 (svm6 plus the straight segment's ink,
     on a quadratic feature map); see linknet.vision.bodies."""
 
-    method: Literal["svm4", "svm2", "dg", "tg", "svm6", "svm7"] = "svm4"
+    method: str = choice(BODY_METHODS, "svm4")
     folds: int = 5
     svm_c: float = 1.0
     svm_iterations: int = 200        # L-BFGS iterations of the pair SVM

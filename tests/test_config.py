@@ -52,3 +52,18 @@ def test_bad_yaml_and_missing_file(tmp_path):
         load_config(p)
     with pytest.raises(LinknetError, match="no such config file"):
         load_config(tmp_path / "nope.yaml")
+
+
+@pytest.mark.parametrize("key, value, registry", [
+    ("joints.method", "hog", "joint detection method"), ("bodies.method", "svm9", "body detection method")])
+def test_a_method_outside_its_registry_is_a_load_time_error(key, value, registry):
+    with pytest.raises(LinknetError, match=rf"key '{key}' must name a {registry} \(.*'svm.*got '{value}'"):
+        load_config(overrides={key: value})
+
+
+def test_method_fields_are_registry_choices():
+    from linknet.vision.bodies import BODY_METHODS
+    from linknet.vision.joints import JOINT_METHODS
+
+    cfg = load_config(overrides={"joints.method": "csvm", "bodies.method": "svm7"})
+    assert JOINT_METHODS[cfg.joints.method].use_context and BODY_METHODS[cfg.bodies.method].quadratic

@@ -53,33 +53,64 @@ from linknet.evaluation.metrics import (
     mean_average_precision,
     scoring_truth,
 )
+from linknet.registry import Registry
 from linknet.vision.geodesic import geodesic_features, segment_ink
 from linknet.vision.joints import fit_linear_svm
 
-METHODS = ("svm4", "svm2", "dg", "tg", "svm6", "svm7")
-SUPERVISED = ("svm4", "svm2", "svm6", "svm7")
-#: Methods whose SVM works on the degree-2 polynomial map of the standardised features.
-QUADRATIC = ("svm7",)
-FEATURE_NAMES = {"svm4": ("geodesic_time", "geodesic_distance", "min_joint_confidence",
-                          "max_joint_confidence"),
-                 "svm2": ("geodesic_time", "geodesic_distance"),
-                 "svm6": ("geodesic_time", "geodesic_distance", "min_joint_confidence",
-                          "max_joint_confidence", "passes_joint", "passed_joint_confidence"),
-                 "svm7": ("geodesic_time", "geodesic_distance", "min_joint_confidence",
-                          "max_joint_confidence", "passes_joint", "passed_joint_confidence",
-                          "segment_ink"),
-                 "dg": ("geodesic_distance",),
-                 "tg": ("geodesic_time",)}
+
+@dataclass(frozen=True)
+class BodyMethod:
+    """A body detection method, as ``bodies.method`` names it.
+
+    Args:
+        name: the config name (``svm4``). label: its name in Tables 4 and 7 (``SVM4``).
+        features: the pair features it scores (:func:`pair_features` columns, in order).
+        quadratic: its SVM works on the degree-2 polynomial map of the standardised features.
+        threshold: unsupervised: the :class:`BodyDetector` attribute holding its fixed threshold
+            on its one feature (None: a supervised SVM). keep_above: the unsupervised rule keeps
+            pairs whose feature lies above the threshold (else below).
+    """
+
+    name: str
+    label: str
+    features: tuple[str, ...]
+    quadratic: bool = False
+    threshold: str | None = None
+    keep_above: bool = True
+
+    @property
+    def supervised(self) -> bool:
+        return self.threshold is None
+
+    @property
+    def dimension(self) -> int:
+        """Length of the SVM's weight vector (the features, or their quadratic map)."""
+        f = len(self.features)
+        return f + f * (f + 1) // 2 if self.quadratic else f
+
+
+_SVM4 = ("geodesic_time", "geodesic_distance", "min_joint_confidence", "max_joint_confidence")
+_SVM6 = _SVM4 + ("passes_joint", "passed_joint_confidence")
+
+#: The body detection methods, by config name (``bodies.method``).
+BODY_METHODS: Registry[BodyMethod] = Registry("body detection method")
+BODY_METHODS.register("svm4", BodyMethod("svm4", "SVM4", _SVM4))
+BODY_METHODS.register("svm2", BodyMethod("svm2", "SVM2", ("geodesic_time", "geodesic_distance")))
+BODY_METHODS.register("dg", BodyMethod("dg", "|d_g|", ("geodesic_distance",), threshold="dg_threshold",
+                                       keep_above=True))
+BODY_METHODS.register("tg", BodyMethod("tg", "|t_g|", ("geodesic_time",), threshold="tg_threshold",
+                                       keep_above=False))
+BODY_METHODS.register("svm6", BodyMethod("svm6", "SVM6", _SVM6))
+BODY_METHODS.register("svm7", BodyMethod("svm7", "SVM7", _SVM6 + ("segment_ink",), quadratic=True))
 
 
 class JointDetectorLike(Protocol):
     """Whatever ``train_joints`` returns and ``detect`` accepts (a trained g1 + h1)."""
 
 
-def _check_method(method: str) -> None:
-    if method not in METHODS:
-        raise LinknetError(f"unknown body detection method {method!r} (known: {', '.join(METHODS)})",
-                           "bodies.method")
+def body_method(name: str) -> BodyMethod:
+    """The registry entry of ``name``; an unknown name is an error naming ``bodies.method``."""
+    return BODY_METHODS.get(name, "bodies.method")
 
 
 def quadratic_map(z: torch.Tensor) -> torch.Tensor:
@@ -90,8 +121,7 @@ def quadratic_map(z: torch.Tensor) -> torch.Tensor:
 
 def svm_dimension(method: str) -> int:
     """Length of the SVM's weight vector for ``method`` (its features, or their quadratic map)."""
-    f = len(FEATURE_NAMES[method])
-    return f + f * (f + 1) // 2 if method in QUADRATIC else f
+    return body_method(method).dimension
 
 
 def _ink_options(geodesic: dict) -> dict:
@@ -126,28 +156,30 @@ def pair_features(time: np.ndarray, distance: np.ndarray, joint_confidence: np.n
         ``(P, F)`` float64, ``P = K (K - 1) / 2``, ``F`` = 4, 2, 1, 1, 6, 7 (the raw features;
         ``svm7``'s quadratic map is applied by :class:`BodyDetector`).
     """
-    _check_method(method)
+    features = body_method(method).features
     conf = np.asarray(joint_confidence, np.float64).reshape(-1)
     k = len(conf)
     if np.shape(time) != (k, k) or np.shape(distance) != (k, k):
         raise ValueError(f"time and distance must be ({k}, {k}) for {k} joint confidences")
     i, j = all_pairs(k).T
     t, d = np.asarray(time, np.float64)[i, j], np.asarray(distance, np.float64)[i, j]
-    svm4 = (t, d, np.minimum(conf[i], conf[j]), np.maximum(conf[i], conf[j]))
-    if method in ("svm6", "svm7"):
+    columns = {"geodesic_time": t, "geodesic_distance": d}
+    if "min_joint_confidence" in features:
+        columns["min_joint_confidence"] = np.minimum(conf[i], conf[j])
+        columns["max_joint_confidence"] = np.maximum(conf[i], conf[j])
+    if "passes_joint" in features:
         if through is None or np.shape(through) != (k, k, k):
             raise ValueError(f"{method} needs the ({k}, {k}, {k}) passed-joint array of geodesic_features")
         passed = np.asarray(through, bool)[i, j]  # (P, K)
         any_passed = passed.any(axis=1)
-        strongest = np.where(any_passed, np.where(passed, conf[None, :], -np.inf).max(axis=1), 0.0)
-        columns = svm4 + (any_passed.astype(np.float64), strongest)
-        if method == "svm7":
-            if segment is None or np.shape(segment) != (k, k):
-                raise ValueError(f"svm7 needs the ({k}, {k}) segment ink of segment_ink")
-            columns += (np.asarray(segment, np.float64)[i, j],)
-    else:
-        columns = {"svm4": svm4, "svm2": (t, d), "dg": (d,), "tg": (t,)}[method]
-    return np.stack(columns, 1) if k > 1 else np.zeros((0, len(columns)))
+        columns["passes_joint"] = any_passed.astype(np.float64)
+        columns["passed_joint_confidence"] = np.where(
+            any_passed, np.where(passed, conf[None, :], -np.inf).max(axis=1), 0.0)
+    if "segment_ink" in features:
+        if segment is None or np.shape(segment) != (k, k):
+            raise ValueError(f"{method} needs the ({k}, {k}) segment ink of segment_ink")
+        columns["segment_ink"] = np.asarray(segment, np.float64)[i, j]
+    return np.stack([columns[f] for f in features], 1) if k > 1 else np.zeros((0, len(features)))
 
 
 def positive_connections(joints, joint_confidence, pairs, pair_confidence) -> Candidates:
@@ -169,9 +201,9 @@ class BodyDetector:
     """The body detector g2: scores every pair of candidate joints.
 
     Args:
-        method: one of :data:`METHODS`.
+        method: a name of :data:`BODY_METHODS`.
         weight: hyperplane normal in standardised feature space (SVMs only), ``(F,)``, or for
-            the :data:`QUADRATIC` methods in the space of :func:`quadratic_map`.
+            the quadratic methods in the space of :func:`quadratic_map`.
         bias: the hyperplane offset (SVMs only).
         mean, std: ``(F,)`` the feature standardisation learned on the training pairs.
         dg_threshold, tg_threshold: the fixed thresholds of the unsupervised scores.
@@ -184,9 +216,9 @@ class BodyDetector:
 
     def __init__(self, method: str = "svm4", weight=None, bias=0.0, mean=None, std=None,
                  dg_threshold: float = 0.95, tg_threshold: float = 0.25, geodesic: dict | None = None):
-        _check_method(method)
-        f, n = len(FEATURE_NAMES[method]), svm_dimension(method)
-        self.method = method
+        entry = body_method(method)
+        f, n = len(entry.features), entry.dimension
+        self.method, self.entry = method, entry
         self.weight = torch.as_tensor(np.zeros(n) if weight is None else weight, dtype=torch.float64).reshape(n)
         self.bias = torch.as_tensor(bias, dtype=torch.float64).reshape(())
         self.mean = torch.as_tensor(np.zeros(f) if mean is None else mean, dtype=torch.float64).reshape(f)
@@ -194,21 +226,20 @@ class BodyDetector:
         self.dg_threshold, self.tg_threshold = float(dg_threshold), float(tg_threshold)
         self.geodesic = dict(geodesic or {})
         self.training: dict = {}
-        if method in SUPERVISED and weight is not None and float(self.weight.norm()) == 0:
+        if entry.supervised and weight is not None and float(self.weight.norm()) == 0:
             raise ValueError("an SVM body detector needs a non-zero weight vector")
 
     def confidence(self, features: np.ndarray) -> np.ndarray:
         """Signed confidence of pairs from their features ``(P, F)`` -> ``(P,)`` (> 0: keep)."""
         x = torch.as_tensor(np.asarray(features, np.float64)).reshape(-1, len(self.mean))
-        if self.method == "dg":
-            return (x[:, 0] - self.dg_threshold).numpy()
-        if self.method == "tg":
-            return (self.tg_threshold - x[:, 0]).numpy()
+        if not self.entry.supervised:
+            threshold = getattr(self, self.entry.threshold)
+            return (x[:, 0] - threshold if self.entry.keep_above else threshold - x[:, 0]).numpy()
         norm = self.weight.norm()
         if float(norm) == 0:
             raise ValueError(f"this {self.method} body detector is untrained (zero weights)")
         z = (x - self.mean) / self.std
-        if self.method in QUADRATIC:
+        if self.entry.quadratic:
             z = quadratic_map(z)
         return ((z @ self.weight + self.bias) / norm).numpy()
 
@@ -236,7 +267,7 @@ class BodyDetector:
             features = geodesic_features(grey, joints, through=True, **self.geodesic)
         time, distance, through = features
         segment = None
-        if self.method == "svm7":
+        if "segment_ink" in self.entry.features:
             segment = segment_ink(grey, joints, **_ink_options(self.geodesic))
         return all_pairs(len(joints)), self.confidence(pair_features(time, distance, conf, self.method,
                                                                      through, segment))
@@ -370,7 +401,7 @@ class PairSamples:
         xs = [pair_features(t, d, c, method, p, g)[s] for t, d, p, g, c, s in
               zip(self.time, self.distance, self.through, self.segment, self.joint_confidence, self.scored)]
         ys = [np.where(y[s], 1.0, -1.0) for y, s in zip(self.is_true, self.scored)]
-        f = len(FEATURE_NAMES[method])
+        f = len(body_method(method).features)
         return (np.concatenate(xs) if xs else np.zeros((0, f))), (np.concatenate(ys) if ys else np.zeros(0))
 
 
@@ -407,10 +438,10 @@ def fit_body_detector(samples: PairSamples, method: str, svm_c: float = 1.0, bal
     Returns:
         ``(detector, stats)`` with the pair counts and the SVM's objective per evaluation.
     """
-    _check_method(method)
+    entry = body_method(method)
     x, y = samples.features(method)
     stats = {"pairs": int(len(y)), "true_pairs": int((y > 0).sum()), "losses": []}
-    if method not in SUPERVISED:
+    if not entry.supervised:
         return BodyDetector(method, dg_threshold=dg_threshold, tg_threshold=tg_threshold, geodesic=geodesic), stats
     if stats["true_pairs"] == 0 or stats["true_pairs"] == len(y):
         raise LinknetError(f"body training needs true and false connections among the detected pairs "
@@ -418,7 +449,7 @@ def fit_body_detector(samples: PairSamples, method: str, svm_c: float = 1.0, bal
     mean, std = x.mean(axis=0), x.std(axis=0)
     std = np.where(std > 1e-12, std, 1.0)
     z = (x - mean) / std
-    if method in QUADRATIC:
+    if entry.quadratic:
         z = quadratic_map(torch.from_numpy(z)).numpy()
     if balanced:
         repeat = max(int(round((y < 0).sum() / (y > 0).sum())), 1)
@@ -450,7 +481,7 @@ def train_body_detector(images: list[np.ndarray], labels: list,
         The :class:`BodyDetector`; its ``training`` dict holds ``detections``, ``fold``, the pair
         counts, the SVM objective (``losses``) and the training AP of the pairs.
     """
-    _check_method(method)
+    body_method(method)
     fold = None
     if detections is None:
         if train_joints is None or detect is None:

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -32,9 +33,50 @@ from skimage.transform import rescale
 from torch import Tensor, nn
 from tqdm import tqdm
 
-from linknet.config import FeatureConfig, JointConfig
 from linknet.errors import LinknetError
+from linknet.registry import Registry
 from linknet.vision.features import blocks_from_votes, descriptor_length, orientation_votes, window_blocks
+
+if TYPE_CHECKING:  # the config imports this module's registry; it is read only in linknet.pipeline
+    from linknet.config import FeatureConfig, JointConfig
+
+
+@dataclass(frozen=True)
+class JointMethod:
+    """A joint detector of section 5.1, as ``joints.method`` names it.
+
+    ``label`` is its name in Tables 3 and 6; ``use_context``: context classifiers (windows
+    ``context_scales`` times larger) re-score the root classifier's proposals (the CSVM).
+    """
+
+    name: str
+    label: str
+    use_context: bool
+
+
+#: The joint detectors, by config name (``joints.method``).
+JOINT_METHODS: Registry[JointMethod] = Registry("joint detection method")
+JOINT_METHODS.register("svm", JointMethod("svm", "SVM", use_context=False))
+JOINT_METHODS.register("csvm", JointMethod("csvm", "CSVM", use_context=True))
+
+
+@dataclass(frozen=True)
+class JointVariant:
+    """A joint method of Table 1: a detector's classifiers (``use_context``: with the context
+    ones, else the root alone) with or without the foreground filter h1."""
+
+    label: str
+    use_context: bool
+    foreground: bool
+
+
+def joint_variants() -> tuple[JointVariant, ...]:
+    """Table 1's joint methods in the order of Tables 3 and 6: each detector, then each with h1
+    (``SVM``, ``CSVM``, ``SVM+FG``, ``CSVM+FG``). One detector with context classifiers serves
+    them all: without them it is its root classifier, the plain SVM."""
+    return tuple(JointVariant(m.label + ("+FG" if fg else ""), m.use_context, fg)
+                 for fg in (False, True) for m in (JOINT_METHODS[n] for n in JOINT_METHODS))
+
 
 # The eight windows of Figure 3(b): the original and its five transforms.
 AUGMENTATIONS = ("identity", "flip_horizontal", "flip_vertical", "rotate_90", "rotate_180", "rotate_270")
@@ -191,13 +233,14 @@ class JointDetector(nn.Module):
                  stride: int = 2, interpolate: bool = True, context_scales: tuple[float, ...] = (2.0, 3.0),
                  nms_radius: float = 20.0):
         super().__init__()
-        if method not in ("svm", "csvm"):
-            raise ValueError(f"method must be 'svm' or 'csvm', got {method!r}")
+        if method not in JOINT_METHODS:
+            raise ValueError(f"method must be one of {', '.join(map(repr, JOINT_METHODS))}, got {method!r}")
         if cell % stride:
             raise ValueError(f"stride {stride} must divide the cell size {cell}")
         self.method, self.block, self.bins, self.stride = method, block, bins, stride
         self.interpolate, self.nms_radius = interpolate, float(nms_radius)
-        self.context_scales = tuple(float(s) for s in context_scales) if method == "csvm" else ()
+        self.has_context = JOINT_METHODS[method].use_context
+        self.context_scales = tuple(float(s) for s in context_scales) if self.has_context else ()
         self.geometries = [WindowGeometry(window, cell)] + [
             WindowGeometry(int(round(window * s)), int(round(cell * s))) for s in self.context_scales]
         for g in self.geometries:
@@ -389,9 +432,10 @@ class JointDetector(nn.Module):
         """
         grey = _as_grey(grey)
         if use_context is None:
-            use_context = self.method == "csvm"
-        if use_context and self.method != "csvm":
-            raise LinknetError("this joint detector has no context classifiers (method 'svm')", "joints.method")
+            use_context = self.has_context
+        if use_context and not self.has_context:
+            raise LinknetError(f"this joint detector has no context classifiers (method {self.method!r})",
+                               "joints.method")
         height, width = grey.shape
         votes = self.votes(grey)
         rows, cols, confidence = self.peaks(votes, height, width, threshold=threshold)
@@ -518,8 +562,139 @@ class _ImageData:
         self.negatives: list[list[Tensor]] = []
 
 
-def train_joint_detector(images: list[np.ndarray], labels: list, joint_config: JointConfig,
-                         feature_config: FeatureConfig, seed: int, progress: bool = False) -> JointDetector:
+class _JointTraining:
+    """The stages of :func:`train_joint_detector` over one training set.
+
+    Holds the detector being fitted, the (rescaled) training images, their windows per image and
+    the statistics; ``rng`` is drawn from in a fixed order (the held-out split, then the random
+    negatives image by image).
+    """
+
+    def __init__(self, detector: JointDetector, images: list[np.ndarray], labels: list,
+                 joint_config: "JointConfig", rng: np.random.Generator, progress: bool):
+        self.detector, self.images, self.labels = detector, images, labels
+        self.config, self.rng, self.progress = joint_config, rng, progress
+        self.levels = len(detector.geometries)
+        self.data = [_ImageData() for _ in images]
+        self.stats: dict = {}
+
+    def bar(self, it, desc):
+        return tqdm(it, desc=desc, leave=False) if self.progress else it
+
+    def _negative_distance(self, label) -> float:
+        return self.config.negative_distance * _scale(label)
+
+    def _descriptors(self, votes: Tensor, xy: np.ndarray) -> list[Tensor]:
+        c = torch.from_numpy(xy)
+        return [self.detector.descriptors_at(votes, c, lv) for lv in range(self.levels)]
+
+    def random_negatives(self, i: int, votes: Tensor) -> list[Tensor]:
+        """(c) Random windows of image ``i`` away from its joints and extra points."""
+        label, (h, w) = self.labels[i], self.images[i].shape
+        k = self.config.negatives_per_image
+        xy = np.stack([self.rng.integers(0, w, 4 * k), self.rng.integers(0, h, 4 * k)], 1)
+        xy = xy[_far_from(xy - 0.5, _avoid(label), self._negative_distance(label))][:k]
+        return self._descriptors(votes, xy)
+
+    def collect(self, i: int) -> None:
+        """(a, b, c) The positive windows of image ``i`` (augmented) and its random negatives."""
+        detector, grey = self.detector, self.images[i]
+        padded = detector.padded(grey)
+        votes = detector.votes(grey)
+        h, w = grey.shape
+        c = torch.from_numpy(_clip_centres(_window_pixels(self.labels[i].joints), w, h))
+        self.data[i].positives = [detector.augmented_descriptors(padded, c, lv) for lv in range(self.levels)]
+        self.data[i].negatives.append(self.random_negatives(i, votes))
+
+    def mine(self, i: int, votes: Tensor | None = None) -> None:
+        """(f) Hard negatives of image ``i`` under the current root: heat-map peaks off the joints."""
+        if votes is None:
+            votes = self.detector.votes(self.images[i])
+        rows, cols, _ = self.detector.peaks(votes, *self.images[i].shape,
+                                            threshold=self.config.hard_negative_threshold)
+        xy = torch.stack([cols, rows], 1).numpy()
+        label = self.labels[i]
+        keep = _far_from(xy - 0.5, _avoid(label), self._negative_distance(label))
+        self.data[i].negatives.append(self._descriptors(votes, xy[keep][: self.config.hard_negatives_per_image]))
+
+    def training_set(self, indices: list[int], level: int) -> tuple[Tensor, Tensor]:
+        pos = [self.data[i].positives[level] for i in indices]
+        neg = [n[level] for i in indices for n in self.data[i].negatives]
+        x = torch.cat(pos + neg)
+        n_pos = sum(len(p) for p in pos)
+        y = torch.cat([torch.ones(n_pos), -torch.ones(len(x) - n_pos)])
+        return x, y
+
+    def fit_level(self, indices: list[int], level: int) -> None:
+        """(d, e) The SVM of classifier ``level`` on the windows of ``indices`` (warm started)."""
+        detector = self.detector
+        x, y = self.training_set(indices, level)
+        init = (detector.weight[level], detector.bias[level]) if detector.weight[level].any() else None
+        with torch.enable_grad():
+            w, b, losses = fit_linear_svm(x, y, self.config.svm_c, self.config.epochs, init)
+        detector.weight[level], detector.bias[level] = w, b
+        name = "root" if level == 0 else f"context_{detector.context_scales[level - 1]:g}"
+        entry = self.stats.setdefault(name, {"rounds": []})
+        entry["loss"] = losses
+        entry["rounds"].append(losses[-1])
+        entry["windows"] = (int((y > 0).sum()), int((y < 0).sum()))
+
+    def held_out_distances(self, i: int, votes: Tensor) -> tuple[Tensor, Tensor]:
+        """The root proposals of held-out image ``i``: every classifier's distance ``(K, 1 + S)``
+        and whether each lies on a joint ``(K,)``; proposals on extra points are left out."""
+        detector, label, (h, w) = self.detector, self.labels[i], self.images[i].shape
+        rows, cols, root = detector.peaks(votes, h, w)
+        centres = torch.stack([cols, rows], 1)
+        xy = centres.numpy() - 0.5
+        radius = self.config.match_radius * math.hypot(w, h)
+        near_joint = ~_far_from(xy, np.asarray(label.joints, float).reshape(-1, 2), radius)
+        near_extra = ~_far_from(xy, np.asarray(label.extra_points, float).reshape(-1, 2), radius)
+        usable = torch.from_numpy(near_joint | ~near_extra)
+        centres = centres[usable]
+        d = torch.stack([root[usable]] + [
+            detector.descriptors_at(votes, centres, k) @ detector.weight[k] + detector.bias[k]
+            for k in range(1, self.levels)], 1)
+        return d, torch.from_numpy(near_joint[usable.numpy()]).float()
+
+    def fit_combination(self, features: list[Tensor], targets: list[Tensor]) -> None:
+        """The CSVM's weights of the distances: logistic regression on held-out proposals."""
+        detector = self.detector
+        x, y = torch.cat(features), torch.cat(targets)
+        if len(y) and 0 < y.sum() < len(y):
+            with torch.enable_grad():
+                a, b = fit_logistic(x, y)
+            detector.combination.copy_(a)
+            detector.combination_bias.copy_(b)
+        else:
+            # Held-out proposals of one class only: fall back to the root distance alone.
+            detector.combination.zero_()
+            detector.combination[0] = 1.0
+        self.stats["combination"] = {"weights": detector.combination.tolist(),
+                                     "bias": float(detector.combination_bias),
+                                     "proposals": int(len(y)), "true": int(y.sum())}
+
+    def held_out(self, held: list[int]) -> None:
+        """Held-out images: their proposals fit the CSVM weights, their peaks become hard negatives."""
+        features, targets = [], []
+        for i in self.bar(held, "held-out proposals"):
+            votes = self.detector.votes(self.images[i])
+            if self.levels > 1:
+                d, t = self.held_out_distances(i, votes)
+                features.append(d)
+                targets.append(t)
+            self.mine(i, votes)
+        if self.levels > 1:
+            self.fit_combination(features, targets)
+
+
+def _held_out_count(n: int, fraction: float) -> int:
+    """Images held out to fit the CSVM weights: ``fraction`` of ``n``, at least one, never all."""
+    n_hold = int(round(fraction * n)) if n > 1 else 0
+    return min(max(n_hold, 1 if n > 1 else 0), n - 1)
+
+
+def train_joint_detector(images: list[np.ndarray], labels: list, joint_config: "JointConfig",
+                         feature_config: "FeatureConfig", seed: int, progress: bool = False) -> JointDetector:
     """Train the joint detector of Figure 3 (and the CSVM of section 5.1.1).
 
     Stages: (a, b) positive windows at every labelled joint and their five reflections and
@@ -558,126 +733,29 @@ def train_joint_detector(images: list[np.ndarray], labels: list, joint_config: J
         raise LinknetError("no training images for the joint detector", "joints")
     rng = np.random.default_rng(seed)
     detector = build_joint_detector(joint_config, feature_config)
-    levels = len(detector.geometries)
     order = rng.permutation(len(images))
-    n_hold = int(round(joint_config.weight_holdout * len(images))) if len(images) > 1 else 0
-    n_hold = min(max(n_hold, 1 if len(images) > 1 else 0), len(images) - 1)
+    n_hold = _held_out_count(len(images), joint_config.weight_holdout)
     if not joint_config.scales or min(joint_config.scales) <= 0:
         raise LinknetError(f"scales must be positive factors, got {list(joint_config.scales)}", "joints.scales")
     held_originals = set(order[:n_hold].tolist())
     images, labels, origin = rescaled_copies(images, labels, tuple(joint_config.scales))
     held = [k for k, o in enumerate(origin) if o in held_originals]
     fit = [k for k, o in enumerate(origin) if o not in held_originals]
-    data = [_ImageData() for _ in images]
-
-    def bar(it, desc):
-        if progress:
-            return tqdm(it, desc=desc, leave=False)
-        return it
-
-    def random_negatives(i: int, votes: Tensor) -> list[Tensor]:
-        label, (h, w) = labels[i], images[i].shape
-        k = joint_config.negatives_per_image
-        xy = np.stack([rng.integers(0, w, 4 * k), rng.integers(0, h, 4 * k)], 1)
-        xy = xy[_far_from(xy - 0.5, _avoid(label), joint_config.negative_distance * _scale(label))][:k]
-        c = torch.from_numpy(xy)
-        return [detector.descriptors_at(votes, c, lv) for lv in range(levels)]
-
-    def collect(i: int) -> None:
-        padded = detector.padded(images[i])
-        votes = detector.votes(images[i])
-        h, w = images[i].shape
-        joints = _clip_centres(_window_pixels(labels[i].joints), w, h)
-        c = torch.from_numpy(joints)
-        data[i].positives = [detector.augmented_descriptors(padded, c, lv) for lv in range(levels)]
-        data[i].negatives.append(random_negatives(i, votes))
-
-    def mine(i: int, votes: Tensor | None = None) -> None:
-        """Hard negatives of image ``i`` under the current root: heat-map peaks off the joints."""
-        if votes is None:
-            votes = detector.votes(images[i])
-        rows, cols, _ = detector.peaks(votes, *images[i].shape, threshold=joint_config.hard_negative_threshold)
-        xy = torch.stack([cols, rows], 1).numpy()
-        label = labels[i]
-        keep = _far_from(xy - 0.5, _avoid(label), joint_config.negative_distance * _scale(label))
-        xy = xy[keep][: joint_config.hard_negatives_per_image]
-        c = torch.from_numpy(xy)
-        data[i].negatives.append([detector.descriptors_at(votes, c, lv) for lv in range(levels)])
-
-    def training_set(indices: list[int], level: int) -> tuple[Tensor, Tensor]:
-        pos = [data[i].positives[level] for i in indices]
-        neg = [n[level] for i in indices for n in data[i].negatives]
-        x = torch.cat(pos + neg)
-        n_pos = sum(len(p) for p in pos)
-        y = torch.cat([torch.ones(n_pos), -torch.ones(len(x) - n_pos)])
-        return x, y
-
-    stats: dict = {}
-
-    def fit_level(indices: list[int], level: int) -> None:
-        x, y = training_set(indices, level)
-        init = (detector.weight[level], detector.bias[level]) if detector.weight[level].any() else None
-        w, b, losses = fit_linear_svm(x, y, joint_config.svm_c, joint_config.epochs, init)
-        detector.weight[level], detector.bias[level] = w, b
-        name = "root" if level == 0 else f"context_{detector.context_scales[level - 1]:g}"
-        entry = stats.setdefault(name, {"rounds": []})
-        entry["loss"] = losses
-        entry["rounds"].append(losses[-1])
-        entry["windows"] = (int((y > 0).sum()), int((y < 0).sum()))
-
+    run = _JointTraining(detector, images, labels, joint_config, rng, progress)
     with torch.no_grad():
-        for i in bar(range(len(images)), "joint windows"):
-            collect(i)
-    with torch.enable_grad():
-        fit_level(fit, 0)
-    for r in range(joint_config.hard_negative_rounds):
-        with torch.no_grad():
-            for i in bar(fit, f"hard negatives {r + 1}"):
-                mine(i)
-        with torch.enable_grad():
-            fit_level(fit, 0)
-    with torch.no_grad():
-        for lv in range(1, levels):
-            with torch.enable_grad():
-                fit_level(fit, lv)
-        # Held-out images: their proposals fit the CSVM weights, their peaks become hard negatives.
-        features, targets = [], []
-        for i in bar(held, "held-out proposals"):
-            label, (h, w) = labels[i], images[i].shape
-            votes = detector.votes(images[i])
-            if levels > 1:
-                rows, cols, root = detector.peaks(votes, h, w)
-                centres = torch.stack([cols, rows], 1)
-                xy = centres.numpy() - 0.5
-                radius = joint_config.match_radius * math.hypot(w, h)
-                near_joint = ~_far_from(xy, np.asarray(label.joints, float).reshape(-1, 2), radius)
-                near_extra = ~_far_from(xy, np.asarray(label.extra_points, float).reshape(-1, 2), radius)
-                usable = torch.from_numpy(near_joint | ~near_extra)
-                centres = centres[usable]
-                d = torch.stack([root[usable]] + [
-                    detector.descriptors_at(votes, centres, k) @ detector.weight[k] + detector.bias[k]
-                    for k in range(1, levels)], 1)
-                features.append(d)
-                targets.append(torch.from_numpy(near_joint[usable.numpy()]).float())
-            mine(i, votes)
-        if levels > 1:
-            x, y = torch.cat(features), torch.cat(targets)
-            if len(y) and 0 < y.sum() < len(y):
-                with torch.enable_grad():
-                    a, b = fit_logistic(x, y)
-                detector.combination.copy_(a)
-                detector.combination_bias.copy_(b)
-            else:
-                # Held-out proposals of one class only: fall back to the root distance alone.
-                detector.combination.zero_()
-                detector.combination[0] = 1.0
-            stats["combination"] = {"weights": detector.combination.tolist(),
-                                    "bias": float(detector.combination_bias),
-                                    "proposals": int(len(y)), "true": int(y.sum())}
-    if held:
-        everything = sorted(fit + held)
-        for lv in range(levels):
-            with torch.enable_grad():
-                fit_level(everything, lv)
-    detector.training_stats = stats
+        for i in run.bar(range(len(images)), "joint windows"):
+            run.collect(i)
+        run.fit_level(fit, 0)
+        for r in range(joint_config.hard_negative_rounds):
+            for i in run.bar(fit, f"hard negatives {r + 1}"):
+                run.mine(i)
+            run.fit_level(fit, 0)
+        for lv in range(1, run.levels):
+            run.fit_level(fit, lv)
+        run.held_out(held)
+        if held:
+            everything = sorted(fit + held)
+            for lv in range(run.levels):
+                run.fit_level(everything, lv)
+    detector.training_stats = run.stats
     return detector
