@@ -18,9 +18,30 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
+import torch
+
+from linknet.config import config_to_dict, load_config, save_config
+from linknet.data.datasets import cached_split
+from linknet.data.labels import load_dataset
 from linknet.errors import LinknetError
+from linknet.evaluation.metrics import scoring_truth
+from linknet.evaluation.protocol import (
+    BODY_JOINT_LABELS,
+    BODY_LABELS,
+    CONDITIONS,
+    JOINT_LABELS,
+    check_cache_key,
+    evaluate_dataset,
+    evaluate_split,
+    parse_conditions,
+)
+from linknet.evaluation.report import example_images, write_dataset_report, write_split_report, write_tensorboard
+from linknet.fileio import atomic_write_json
+from linknet.interface.recognize import load_default_model
+from linknet.pipeline import load_model, model_stages
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -47,109 +68,101 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def main(argv=None) -> int:
-    import torch
-
-    from linknet.config import config_to_dict, load_config, save_config
-    from linknet.evaluation.report import example_images, write_dataset_report, write_split_report, write_tensorboard
-    from linknet.fileio import atomic_write_json
-
     args = parse_args(argv)
     torch.set_num_threads(1)
-    progress = not args.no_progress
     start, start_cpu = time.perf_counter(), time.process_time()
-    if args.split:
-        default = Path("configs") / f"{args.split}.yaml"
-        config = load_config(args.config or (default if default.is_file() else None))
-        config = _with_eval(config, args, split=args.split)
-        out = Path(args.out or f"runs/eval-{args.split}")
-        from linknet.evaluation.protocol import BODY_METHODS, CONDITIONS, evaluate_split, parse_conditions
-
-        conditions = parse_conditions(args.conditions) if args.conditions else parse_conditions(config.evaluate.conditions)
-        print(f"evaluate: {args.split} split, conditions {', '.join(map(str, conditions))} of Table 5 "
-              f"(9, 10: ours) ({'; '.join(CONDITIONS[c].name for c in conditions)}), joint AP of 4 "
-              f"methods, body AP of {2 * len(BODY_METHODS)} combinations, {config.optimizer.runs} NSGA-II "
-              f"runs per image, "
-              f"{'all' if not config.evaluate.max_images else f'the first {config.evaluate.max_images}'} "
-              f"images of each test subset, detectors trained on "
-              f"{config.evaluate.train_images or 'all'} images of the other subsets "
-              f"({config.bodies.folds}-fold stacking) -> {out}", file=sys.stderr)
-        from linknet.evaluation.protocol import check_cache_key
-
-        # every setting but which conditions and how many test images: those only add or skip
-        # cached files
-        key = config_to_dict(config)
-        key["evaluate"] = {k: v for k, v in key["evaluate"].items() if k not in ("conditions", "max_images")}
-        check_cache_key(out, {"split": args.split, "config": key})
-        save_config(out / "config.yaml", config)
-        results, records = evaluate_split(args.split, config, out, conditions, config.evaluate.max_images,
-                                          progress=progress, log=lambda m: print(f"evaluate: {m}", file=sys.stderr))
-        results["wall_seconds"] = time.perf_counter() - start
-        # one thread: CPU time is what the run costs on an otherwise idle core
-        results["cpu_seconds"] = time.process_time() - start_cpu
-        atomic_write_json(out / "results.json", results)
-        report = write_split_report(results, records, out)
-        from linknet.data.datasets import cached_split
-        from linknet.data.labels import load_dataset
-
-        samples = [s for s in load_dataset(cached_split(args.split, config)) if s.label.subset in results["subsets"]]
-        first = {}
-        for s in samples:
-            first.setdefault(s.label.subset, s)
-        images = example_images(list(first.values()), out / "predictions" / f"c{conditions[0]}",
-                                config.evaluate.tensorboard_images)
-        write_tensorboard(args.logdir or out / "tb", results, records, images)
-        summary = {c: results["optimization"][str(c)] for c in conditions}
-        print(f"joint mAP: " + ", ".join(f"{m} {v['map']:.3f}" for m, v in results["joint_ap"].items()
-                                          if v["map"] is not None))
-        print(f"body mAP: " + ", ".join(f"{m} {v['map']:.3f}" for m, v in results["body_ap"].items()
-                                         if v["map"] is not None))
-        for c, o in summary.items():
-            print(f"condition {c}: " + ", ".join(f"{k} {o[k]:.3f}" for k in
-                                                 ("solvable", "solved", "top1", "top5", "user_effort_ratio")
-                                                 if o.get(k) is not None))
-    else:
-        from linknet.data.labels import load_dataset
-        from linknet.evaluation.metrics import scoring_truth
-        from linknet.evaluation.protocol import ModelStages, check_cache_key, evaluate_dataset
-        from linknet.interface.recognize import load_default_model
-        from linknet.pipeline import load_model
-
-        data = Path(args.data)
-        out = Path(args.out or f"runs/eval-{data.resolve().name}")
-        model = load_model(args.checkpoint) if args.checkpoint else load_default_model(args.style)
-        config = _with_eval(model.config, args)
-        samples = load_dataset(data)
-        ev = config.evaluate
-        check_cache_key(out, {"checkpoint": str(Path(args.checkpoint).resolve()) if args.checkpoint else f"shipped {args.style}",
-                              "seed": args.seed, "match_radius": ev.match_radius,
-                              "ground_ground_edges": ev.ground_ground_edges, "ghost_joints": ev.ghost_joints,
-                              "optimizer": config_to_dict(config.optimizer)})
-        print(f"evaluate: {len(samples)} images of {data} with {args.checkpoint or f'the shipped {args.style} model'}"
-              f", {config.optimizer.runs} NSGA-II runs each, ground-ground edges '{ev.ground_ground_edges}', "
-              f"ghost joints '{ev.ghost_joints}' -> {out}", file=sys.stderr)
-        results, records = evaluate_dataset(
-            ModelStages(model), samples, out, ev.match_radius,
-            truth_of=lambda label: scoring_truth(label, ev.ground_ground_edges, ev.ghost_joints),
-            seed=args.seed, progress=progress)
-        results["wall_seconds"] = time.perf_counter() - start
-        results["cpu_seconds"] = time.process_time() - start_cpu
-        results["conventions"] = {"ground_ground_edges": ev.ground_ground_edges, "ghost_joints": ev.ghost_joints}
-        atomic_write_json(out / "results.json", results)
-        report = write_dataset_report(results, records, out, str(data))
-        write_tensorboard(args.logdir or out / "tb", results, records,
-                          example_images(samples, out / "predictions", ev.tensorboard_images))
-        print(", ".join(f"{k} {results[k]:.3f}" for k in
-                        ("joint_ap", "body_ap", "solvable", "solved", "top1", "top5", "user_effort_ratio")
-                        if results.get(k) is not None))
+    out, report = (split_main if args.split else data_main)(args)
     print(f"wrote {out / 'results.json'} and {report} in {time.perf_counter() - start:.0f} s "
           f"({time.process_time() - start_cpu:.0f} s CPU)", file=sys.stderr)
     return 0
 
 
+def _finish(results: dict, out: Path, start: float, start_cpu: float) -> None:
+    results["wall_seconds"] = time.perf_counter() - start
+    # one thread: CPU time is what the run costs on an otherwise idle core
+    results["cpu_seconds"] = time.process_time() - start_cpu
+    atomic_write_json(out / "results.json", results)
+
+
+def split_main(args) -> tuple[Path, Path]:
+    """``--split``: the paper's protocol; returns the output folder and the report."""
+    start, start_cpu = time.perf_counter(), time.process_time()
+    default = Path("configs") / f"{args.split}.yaml"
+    config = load_config(args.config or (default if default.is_file() else None))
+    config = _with_eval(config, args, split=args.split)
+    out = Path(args.out or f"runs/eval-{args.split}")
+    conditions = parse_conditions(args.conditions) if args.conditions else parse_conditions(config.evaluate.conditions)
+    print(f"evaluate: {args.split} split, conditions {', '.join(map(str, conditions))} of Table 5 "
+          f"(9, 10: ours) ({'; '.join(CONDITIONS[c].name for c in conditions)}), joint AP of "
+          f"{len(JOINT_LABELS)} methods, body AP of {len(BODY_JOINT_LABELS) * len(BODY_LABELS)} combinations, "
+          f"{config.optimizer.runs} NSGA-II runs per image, "
+          f"{'all' if not config.evaluate.max_images else f'the first {config.evaluate.max_images}'} "
+          f"images of each test subset, detectors trained on "
+          f"{config.evaluate.train_images or 'all'} images of the other subsets "
+          f"({config.bodies.folds}-fold stacking) -> {out}", file=sys.stderr)
+    # every setting but which conditions and how many test images: those only add or skip
+    # cached files
+    key = config_to_dict(config)
+    key["evaluate"] = {k: v for k, v in key["evaluate"].items() if k not in ("conditions", "max_images")}
+    check_cache_key(out, {"split": args.split, "config": key})
+    save_config(out / "config.yaml", config)
+    results, records = evaluate_split(args.split, config, out, conditions, config.evaluate.max_images,
+                                      progress=not args.no_progress,
+                                      log=lambda m: print(f"evaluate: {m}", file=sys.stderr))
+    _finish(results, out, start, start_cpu)
+    report = write_split_report(results, records, out)
+    samples = [s for s in load_dataset(cached_split(args.split, config)) if s.label.subset in results["subsets"]]
+    first = {}
+    for s in samples:
+        first.setdefault(s.label.subset, s)
+    images = example_images(list(first.values()), out / "predictions" / f"c{conditions[0]}",
+                            config.evaluate.tensorboard_images)
+    write_tensorboard(args.logdir or out / "tb", results, records, images)
+    print("joint mAP: " + ", ".join(f"{m} {v['map']:.3f}" for m, v in results["joint_ap"].items()
+                                     if v["map"] is not None))
+    print("body mAP: " + ", ".join(f"{m} {v['map']:.3f}" for m, v in results["body_ap"].items()
+                                    if v["map"] is not None))
+    for c in conditions:
+        o = results["optimization"][str(c)]
+        print(f"condition {c}: " + ", ".join(f"{k} {o[k]:.3f}" for k in
+                                             ("solvable", "solved", "top1", "top5", "user_effort_ratio")
+                                             if o.get(k) is not None))
+    return out, report
+
+
+def data_main(args) -> tuple[Path, Path]:
+    """``--data``: a trained model on a SPEC dataset; returns the output folder and the report."""
+    start, start_cpu = time.perf_counter(), time.process_time()
+    data = Path(args.data)
+    out = Path(args.out or f"runs/eval-{data.resolve().name}")
+    model = load_model(args.checkpoint) if args.checkpoint else load_default_model(args.style)
+    config = _with_eval(model.config, args)
+    samples = load_dataset(data)
+    ev = config.evaluate
+    check_cache_key(out, {"checkpoint": str(Path(args.checkpoint).resolve()) if args.checkpoint else f"shipped {args.style}",
+                          "seed": args.seed, "match_radius": ev.match_radius,
+                          "ground_ground_edges": ev.ground_ground_edges, "ghost_joints": ev.ghost_joints,
+                          "optimizer": config_to_dict(config.optimizer)})
+    print(f"evaluate: {len(samples)} images of {data} with {args.checkpoint or f'the shipped {args.style} model'}"
+          f", {config.optimizer.runs} NSGA-II runs each, ground-ground edges '{ev.ground_ground_edges}', "
+          f"ghost joints '{ev.ghost_joints}' -> {out}", file=sys.stderr)
+    results, records = evaluate_dataset(
+        model_stages(model), samples, out, ev.match_radius,
+        truth_of=lambda label: scoring_truth(label, ev.ground_ground_edges, ev.ghost_joints),
+        seed=args.seed, progress=not args.no_progress)
+    results["conventions"] = {"ground_ground_edges": ev.ground_ground_edges, "ghost_joints": ev.ghost_joints}
+    _finish(results, out, start, start_cpu)
+    report = write_dataset_report(results, records, out, str(data))
+    write_tensorboard(args.logdir or out / "tb", results, records,
+                      example_images(samples, out / "predictions", ev.tensorboard_images))
+    print(", ".join(f"{k} {results[k]:.3f}" for k in
+                    ("joint_ap", "body_ap", "solvable", "solved", "top1", "top5", "user_effort_ratio")
+                    if results.get(k) is not None))
+    return out, report
+
+
 def _with_eval(config, args, split: str | None = None):
     """The config with the command line's evaluation settings applied."""
-    from dataclasses import replace
-
     ev = config.evaluate
     if args.max_images is not None:
         ev = replace(ev, max_images=args.max_images)

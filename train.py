@@ -14,10 +14,12 @@ import time
 
 import yaml
 
+from linknet.config import load_config
+from linknet.errors import LinknetError
+from linknet.training import run_training
+
 
 def parse_overrides(items: list[str]) -> dict:
-    from linknet.errors import LinknetError
-
     out = {}
     for item in items:
         if "=" not in item:
@@ -32,13 +34,7 @@ def main(argv=None) -> int:
     p.add_argument("--config", default=None, help="YAML config (default: built-in defaults)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config key")
     args = p.parse_args(argv)
-
-    from linknet.errors import LinknetError
-
     try:
-        from linknet.config import load_config
-        from linknet.training import run_training
-
         config = load_config(args.config, parse_overrides(args.set))
         t0 = time.time()
         summary = run_training(config, progress=True)

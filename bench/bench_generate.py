@@ -6,6 +6,9 @@ None; ``cpu_seconds`` (process time) is given beside the wall time because the m
 
 from __future__ import annotations
 
+import argparse
+import json
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -27,9 +30,14 @@ def run(quick: bool) -> dict:
                                         "images": images, "target_seconds": 15}}
 
 
-if __name__ == "__main__":
-    import json
-    import sys
-
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="fewer repeats, as bench/run.py --quick")
+    args = p.parse_args(argv)
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-    print(json.dumps(run(quick="--quick" in sys.argv)))
+    print(json.dumps(run(quick=args.quick)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

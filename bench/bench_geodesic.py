@@ -7,6 +7,9 @@ The reference is the straightforward computation: one full-image MCP per joint
 
 from __future__ import annotations
 
+import argparse
+import json
+import sys
 import time
 
 import numpy as np
@@ -58,3 +61,15 @@ def run(quick: bool = False) -> dict:
         "image": list(grey.shape[::-1]),
         "max_time_error": float(np.abs(t - t_ref)[iu].max()),
         "p90_distance_error": float(np.quantile(np.abs(d - d_ref)[iu], 0.9))}}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="fewer repeats, as bench/run.py --quick")
+    args = p.parse_args(argv)
+    print(json.dumps(run(quick=args.quick)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

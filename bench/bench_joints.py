@@ -17,6 +17,9 @@ Extra fields: ``detect_seconds`` (heat map + NMS + context re-scoring of a CSVM)
 
 from __future__ import annotations
 
+import argparse
+import json
+import sys
 import time
 
 import numpy as np
@@ -113,8 +116,14 @@ def run(quick: bool = False) -> dict:
         "correlation": correlation}}
 
 
-if __name__ == "__main__":
-    import json
-
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="fewer repeats, as bench/run.py --quick")
+    args = p.parse_args(argv)
     torch.set_num_threads(1)
-    print(json.dumps(run(quick=False)))
+    print(json.dumps(run(quick=args.quick)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

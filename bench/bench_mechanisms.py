@@ -9,6 +9,9 @@
 
 from __future__ import annotations
 
+import argparse
+import json
+import sys
 import time
 
 import numpy as np
@@ -76,7 +79,13 @@ def run(quick: bool = False) -> dict:
     }
 
 
-if __name__ == "__main__":
-    import json
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    p.add_argument("--full", action="store_true", help="the full counts (default: the quick ones)")
+    args = p.parse_args(argv)
+    print(json.dumps(run(quick=not args.full)))
+    return 0
 
-    print(json.dumps(run(quick=True)))
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,28 +1,63 @@
 """The recognizer, top to bottom, as the stages of the paper's Figure 2.
 
-    image -> features -> joint detector (g1) -> foreground filter (h1)
+    image -> working scale -> joint detector (g1) -> foreground filter (h1)
           -> body detector (g2) -> unused-joint filter (h2) -> NSGA-II (h3) -> solutions
 
-A :class:`Model` holds the trained detectors and the config they were trained with; it is saved
-as one checkpoint. ``train`` fits every detector from labelled images (the body detector with
-stacked k-fold learning, section 5.2.1); ``candidates`` runs g1-h2 on one grey image;
-``recognize`` adds the optimizer.
+This module is the one place where the stages are built (from a config), trained and chained;
+the command line, the evaluation and the studies call it and never rebuild it.
+
+- :class:`Model`: the trained detectors and the config they were trained with (one checkpoint,
+  :func:`save_model` / :func:`load_model`).
+- :class:`Stages`: one variant of the recognizer (which joint method of Table 1, which body
+  detector, which constraints), built by :func:`build_stages`; ``detect``, ``score_pairs`` and
+  ``optimize`` are g1 + h1, g2 on every pair and h3.
+- :func:`recognize`: every stage on one image at working scale (:func:`prepare_image`), a
+  :class:`Recognition`; :meth:`Recognition.to_input` maps it to the input's pixels and
+  :meth:`Recognition.to_json` writes SPEC section 2.
+- :func:`train`: the shipped model (g1 on every image, g2 by stacked k-fold learning, section
+  5.2.1); :func:`train_subset_detectors`: every variant the split protocol compares.
 """
 
 from __future__ import annotations
 
 import os
+import time
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 import torch
 
 from linknet import __version__
-from linknet.candidates import Candidates
+from linknet.candidates import Candidates, Solution, recognition_json
 from linknet.config import Config, config_from_dict, config_to_dict, missing_keys
 from linknet.errors import LinknetError
 from linknet.fileio import atomic_write
+from linknet.mechanics.linkage import Linkage
+from linknet.structure.optimize import optimize
+from linknet.vision.bodies import (
+    BODY_METHODS,
+    BodyDetector,
+    cached_geodesic_features,
+    filter_unused_joints,
+    positive_connections,
+    stacked_joint_detections,
+    train_body_detector,
+)
+from linknet.vision.foreground import filter_by_mask, foreground_mask
+from linknet.vision.joints import JOINT_METHODS, JointDetector, JointVariant, joint_variants, train_joint_detector
+from linknet.vision.prepare import (  # noqa: F401  (the pipeline's first stage, re-exported)
+    MIN_INPUT_SIDE,
+    MIN_WORKING_SIDE,
+    WORKING_SIDE,
+    PreparedImage,
+    prepare_image,
+    working_to_input,
+)
+
+if TYPE_CHECKING:
+    from linknet.config import BodyConfig, OptimizerConfig
 
 CHECKPOINT_FORMAT = "linknet-model"
 CHECKPOINT_VERSION = 2
@@ -33,40 +68,220 @@ class Model:
     """Trained joint and body detectors and the resolved config that made them."""
 
     config: Config
-    joints: "object"   # linknet.vision.joints.JointDetector
-    bodies: "object"   # linknet.vision.bodies.BodyDetector
+    joints: JointDetector
+    bodies: BodyDetector
+
+
+# --------------------------------------------------------------------------- the stages
 
 
 @dataclass(eq=False)
-class Recognition:
-    """What the recognizer concludes for one image (in working-scale pixels)."""
+class Stages:
+    """One variant of the recognizer's stages, with explicit settings (see :func:`build_stages`).
 
+    Args:
+        joint_detector: g1. use_context: re-score with its context classifiers (CSVM).
+        proposal_threshold: root distance above which peaks are proposed.
+        foreground: keyword arguments of :func:`~linknet.vision.foreground.foreground_mask` (h1),
+            or None for no foreground filter.
+        body_detector: g2.
+        optimizer: h3's settings (:class:`~linknet.config.OptimizerConfig`).
+        feature_cache: a dict memoising the geodesic features of joint sets (shared by the
+            variants run on one image), or None.
+    """
+
+    joint_detector: JointDetector
+    use_context: bool
+    proposal_threshold: float
+    foreground: dict | None
+    body_detector: BodyDetector | None
+    optimizer: "OptimizerConfig"
+    feature_cache: dict | None = None
+
+    def detect(self, grey: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """g1 then h1: joint candidates ``(K, 2)`` and confidences ``(K,)``, working pixels."""
+        xy, conf = self.joint_detector.detect(grey, use_context=self.use_context, threshold=self.proposal_threshold)
+        if self.foreground is not None:
+            xy, conf = filter_by_mask(xy, conf, foreground_mask(grey, **self.foreground))
+        return xy, conf
+
+    def score_pairs(self, grey: np.ndarray, xy: np.ndarray, conf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """g2 on every pair of joints: ``(pairs (P, 2), confidence (P,))``."""
+        det = self.body_detector
+        features = cached_geodesic_features(grey, xy, det.geodesic, self.feature_cache) if len(xy) > 1 else None
+        return det.score_pairs(grey, xy, conf, features)
+
+    def optimize(self, candidates: Candidates, seed: int):
+        """h3: a :class:`linknet.structure.optimize.OptimizationResult`."""
+        return optimize(candidates, self.optimizer, seed=seed)
+
+
+def joint_variant(label: str) -> JointVariant:
+    """The joint method of Table 1 called ``label`` (``"CSVM+FG"``)."""
+    for v in joint_variants():
+        if v.label == label:
+            return v
+    raise LinknetError(f"unknown joint method {label!r} (known: {', '.join(v.label for v in joint_variants())})")
+
+
+def build_stages(config: Config, joint_detector: JointDetector, body_detector: BodyDetector | None = None,
+                 variant: JointVariant | None = None, constraints: str | None = None,
+                 feature_cache: dict | None = None) -> Stages:
+    """The stages of ``config`` around trained detectors.
+
+    Args:
+        variant: which joint method of Table 1 (None: the config's ``joints.method`` and
+            ``joints.foreground``).
+        constraints: the optimizer's mechanical constraints (None: ``optimizer.constraints``).
+    """
+    if variant is None:
+        variant = JointVariant("", JOINT_METHODS[config.joints.method].use_context, config.joints.foreground)
+    fg = config.foreground
+    foreground = (dict(saturate=fg.saturate, dilate=fg.dilate, fill_holes=fg.fill_holes,
+                       small_holes=fg.small_holes, rules=fg.rules) if variant.foreground else None)
+    optimizer = replace(config.optimizer, constraints=constraints) if constraints else config.optimizer
+    return Stages(joint_detector, variant.use_context, config.joints.proposal_threshold, foreground,
+                  body_detector, optimizer, feature_cache)
+
+
+def model_stages(model: Model) -> Stages:
+    """The stages of a trained model, as its config says."""
+    return build_stages(model.config, model.joints, model.bodies)
+
+
+def detect_joints(detector: JointDetector, grey: np.ndarray, config: Config, use_context: bool | None = None):
+    """g1 then h1 of ``config`` with ``detector``: ``(xy (K, 2), confidence (K,))``.
+
+    ``use_context``: override the config's joint method (False: the CSVM's root alone).
+    """
+    variant = None
+    if use_context is not None:
+        variant = JointVariant("", use_context, config.joints.foreground)
+    return build_stages(config, detector, variant=variant).detect(grey)
+
+
+def candidates_from_pairs(xy, conf, pairs, pair_conf) -> Candidates:
+    """g2's decision (the pairs of positive confidence), then h2 (joints left unconnected go)."""
+    return filter_unused_joints(positive_connections(xy, conf, pairs, pair_conf))
+
+
+def candidates(model: Model, grey: np.ndarray) -> Candidates:
+    """g1, h1, g2, h2 on one grey working-scale image."""
+    stages = model_stages(model)
+    xy, conf = stages.detect(grey)
+    return candidates_from_pairs(xy, conf, *stages.score_pairs(grey, xy, conf))
+
+
+def optimize_candidates(cands: Candidates, config: Config, seed: int = 0):
+    return optimize(cands, config.optimizer, seed=seed)
+
+
+# --------------------------------------------------------------------------- one image
+
+
+@dataclass(frozen=True, eq=False)
+class Recognition:
+    """What the recognizer finds on one image: every stage's output.
+
+    - ``joints`` ``(K, 2)``, ``joint_confidence`` ``(K,)``: g1 + h1's detections.
+    - ``pairs`` ``(P, 2)``, ``pair_confidence`` ``(P,)``: g2's score of every pair of them.
+    - ``candidates``: what reaches the optimizer (g2's positive pairs, then h2).
+    - ``result``: h3's result (``solutions``, best first, and ``runs[k].solutions``).
+    - ``working_size``: ``(w, h)`` of the image the stages saw; ``seconds``: detection (g1-h2)
+      and optimization time.
+
+    Coordinates are in working pixels until :meth:`to_input` maps them.
+    """
+
+    joints: np.ndarray
+    joint_confidence: np.ndarray
+    pairs: np.ndarray
+    pair_confidence: np.ndarray
     candidates: Candidates
-    result: "object"   # linknet.structure.optimize.OptimizationResult
+    result: Any
+    working_size: tuple[int, int]
+    seconds: dict
 
     @property
     def solutions(self):
         return self.result.solutions
 
+    def to_input(self, scale: tuple[float, float]) -> "Recognition":
+        """Every coordinate in input pixels; ``scale``: ``(sx, sy)`` working pixels per input pixel
+        (:attr:`PreparedImage.scale`). Pixel centres map onto pixel centres."""
+        sx, sy = float(scale[0]), float(scale[1])
 
-def detect_joints(detector, grey: np.ndarray, config: Config, use_context: bool | None = None):
-    """g1 then h1: joint candidates ``(K, 2)`` and confidences ``(K,)``."""
-    from linknet.vision.foreground import filter_by_mask, foreground_mask
+        def solution(s: Solution) -> Solution:
+            lk = s.linkage
+            return replace(s, linkage=Linkage(working_to_input(lk.joints, sx, sy), lk.edges, lk.ground))
 
-    if use_context is None:
-        use_context = config.joints.method == "csvm"
-    xy, conf = detector.detect(grey, use_context=use_context, threshold=config.joints.proposal_threshold)
-    if config.joints.foreground:
-        fg = config.foreground
-        mask = foreground_mask(grey, saturate=fg.saturate, dilate=fg.dilate, fill_holes=fg.fill_holes,
-                               small_holes=fg.small_holes, rules=fg.rules)
-        xy, conf = filter_by_mask(xy, conf, mask)
-    return xy, conf
+        result = replace(self.result, solutions=tuple(solution(s) for s in self.result.solutions),
+                         runs=tuple(replace(r, solutions=tuple(solution(s) for s in r.solutions))
+                                    for r in self.result.runs))
+        return replace(self, joints=working_to_input(self.joints, sx, sy), result=result,
+                       candidates=candidates_to_input(self.candidates, (sx, sy)))
+
+    def to_json(self, image: str, width: int, height: int, max_solutions: int | None = None,
+                runs: bool = False) -> dict:
+        """SPEC section 2 (``image`` as given, ``width`` x ``height`` its pixels), with the
+        extensions ``working_size`` and, where ``runs``, every run's solutions."""
+        extra: dict = {"working_size": [int(v) for v in self.working_size]}
+        if runs:
+            extra["runs"] = [{"seed": int(getattr(r, "seed", 0)),
+                              "solutions": [s.to_json(k) for k, s in enumerate(r.solutions, start=1)]}
+                             for r in self.result.runs]
+        return recognition_json(image, width, height, self.candidates, list(self.solutions[:max_solutions]), **extra)
 
 
-def train_joints(images, labels, config: Config, seed: int | None = None, progress: bool = False):
-    from linknet.vision.joints import train_joint_detector
+def candidates_to_input(cands: Candidates, scale) -> Candidates:
+    """Working-scale candidates in input pixels; ``scale``: ``(sx, sy)`` or a :class:`PreparedImage`."""
+    sx, sy = scale.scale if isinstance(scale, PreparedImage) else scale
+    return Candidates(working_to_input(cands.joints, sx, sy), cands.joint_confidence, cands.edges,
+                      cands.edge_confidence)
 
+
+def recognize(stages: Model | Stages, grey: np.ndarray, seed: int = 0) -> Recognition:
+    """g1, h1, g2, h2 and h3 on one grey image at working scale.
+
+    ``stages``: a trained :class:`Model` (its config's stages) or any :class:`Stages`-like
+    object with ``detect``, ``score_pairs`` and ``optimize``.
+    """
+    if isinstance(stages, Model):
+        stages = model_stages(stages)
+    t0 = time.perf_counter()
+    xy, conf = stages.detect(grey)
+    xy = np.asarray(xy, np.float64).reshape(-1, 2)
+    conf = np.asarray(conf, np.float64).reshape(-1)
+    pairs, pconf = stages.score_pairs(grey, xy, conf)
+    cands = candidates_from_pairs(xy, conf, pairs, pconf)
+    t1 = time.perf_counter()
+    result = stages.optimize(cands, seed)
+    t2 = time.perf_counter()
+    return Recognition(xy, conf, np.asarray(pairs, np.int64).reshape(-1, 2), np.asarray(pconf, np.float64).reshape(-1),
+                       cands, result, (int(grey.shape[1]), int(grey.shape[0])),
+                       {"detection": t1 - t0, "optimization": t2 - t1})
+
+
+def recognize_image(model: Model | Stages, prepared: PreparedImage, seed: int = 0) -> Recognition:
+    """:func:`recognize` on a prepared image, in the input's pixels."""
+    return recognize(model, prepared.grey, seed).to_input(prepared.scale)
+
+
+# --------------------------------------------------------------------------- training
+
+
+def body_training_options(config: "BodyConfig") -> dict:
+    """Keyword arguments of :func:`~linknet.vision.bodies.train_body_detector` from ``bodies``."""
+    return {"method": config.method, "folds": config.folds, "svm_c": config.svm_c,
+            "svm_iterations": config.svm_iterations,
+            "balanced": config.balanced, "dg_threshold": config.dg_threshold,
+            "tg_threshold": config.tg_threshold,
+            "geodesic": {"scale": config.geodesic_scale, "intensity_floor": config.intensity_floor,
+                         "paper_white": config.paper_white}}
+
+
+def train_joints(images, labels, config: Config, seed: int | None = None, progress: bool = False) -> JointDetector:
+    """g1 of ``config`` fitted on labelled images."""
     return train_joint_detector(images, labels, config.joints, config.features,
                                 seed=config.train.seed if seed is None else seed, progress=progress)
 
@@ -80,8 +295,6 @@ def fold_config(config: Config) -> Config:
 
 def train(images: list[np.ndarray], labels: list, config: Config, progress: bool = False) -> Model:
     """Fit g1 on every image, and g2 by stacked k-fold learning on out-of-fold joint detections."""
-    from linknet.vision.bodies import body_training_options, train_body_detector
-
     joints = train_joints(images, labels, config, progress=progress)
     folds = fold_config(config)
     bodies = train_body_detector(
@@ -92,24 +305,66 @@ def train(images: list[np.ndarray], labels: list, config: Config, progress: bool
     return Model(config, joints, bodies)
 
 
-def candidates(model: Model, grey: np.ndarray) -> Candidates:
-    """g1, h1, g2, h2 on one grey working-scale image."""
-    from linknet.vision.bodies import filter_unused_joints
+@dataclass(eq=False)
+class SubsetDetectors:
+    """The detectors of one held-out test subset (section 6.2): a CSVM joint detector (its root
+    classifier is the plain SVM) and a body detector per (joint method, body method) label pair,
+    ``{("SVM+FG", "SVM4"): BodyDetector, ...}``."""
 
-    xy, conf = detect_joints(model.joints, grey, model.config)
-    scored = model.bodies.score(grey, xy, conf)
-    return filter_unused_joints(scored)
+    joints: JointDetector
+    bodies: dict
+
+    def stages(self, config: Config, joint_method: str, body_method: str | None = None,
+               constraints: str | None = None, feature_cache: dict | None = None) -> Stages:
+        """The stages of joint method ``joint_method`` and body method ``body_method`` (labels)."""
+        body = self.bodies.get((joint_method, body_method)) if body_method else None
+        return build_stages(config, self.joints, body, joint_variant(joint_method), constraints, feature_cache)
+
+    def to_state(self) -> dict:
+        return {"joints": self.joints.to_state(),
+                "bodies": {f"{jm}|{bm}": b.to_state() for (jm, bm), b in self.bodies.items()}}
+
+    @classmethod
+    def from_state(cls, state: dict) -> "SubsetDetectors":
+        return cls(JointDetector.from_state(state["joints"]),
+                   {tuple(k.split("|", 1)): BodyDetector.from_state(v) for k, v in state["bodies"].items()})
 
 
-def optimize_candidates(cands: Candidates, config: Config, seed: int = 0):
-    from linknet.structure.optimize import optimize
+def train_subset_detectors(images: list[np.ndarray], labels: list, config: Config, seed: int,
+                           progress: bool = False) -> SubsetDetectors:
+    """Every detector the split protocol compares, trained on one subset's training images.
 
-    return optimize(cands, config.optimizer, seed=seed)
+    One CSVM joint detector serves all four joint methods of Table 1 (root only = SVM; with or
+    without the foreground filter). The body detectors use k-fold stacking: the fold joint
+    detectors are trained once (as :func:`train` trains them, :func:`fold_config`) and their
+    out-of-fold detections of each foreground-filtered joint method are shared by every body
+    method of :data:`~linknet.vision.bodies.BODY_METHODS`.
+    """
+    cfg = replace(config, joints=replace(config.joints, method="csvm"))
+    joints = train_joints(images, labels, cfg, seed=seed)
+    folds = fold_config(cfg)
+    fold_detectors: dict = {}
+
+    def memo_train(ims, lbs):
+        key = tuple(id(i) for i in ims)
+        if key not in fold_detectors:
+            fold_detectors[key] = train_joints(ims, lbs, folds, seed=seed)
+        return fold_detectors[key]
+
+    bodies = {}
+    features: dict = {}
+    for variant in (v for v in joint_variants() if v.foreground):
+        detect = lambda det, grey, v=variant: build_stages(cfg, det, variant=v).detect(grey)  # noqa: E731
+        detections, _ = stacked_joint_detections(images, labels, memo_train, detect, config.bodies.folds,
+                                                 seed, progress)
+        for name, method in BODY_METHODS.items():
+            options = body_training_options(replace(config.bodies, method=name))
+            bodies[(variant.label, method.label)] = train_body_detector(
+                images, labels, detections=detections, seed=seed, cache=features, **options)
+    return SubsetDetectors(joints, bodies)
 
 
-def recognize(model: Model, grey: np.ndarray, seed: int = 0) -> Recognition:
-    cands = candidates(model, grey)
-    return Recognition(cands, optimize_candidates(cands, model.config, seed=seed))
+# --------------------------------------------------------------------------- checkpoints
 
 
 def save_model(model: Model, path: str | os.PathLike) -> Path:
@@ -127,9 +382,6 @@ def save_model(model: Model, path: str | os.PathLike) -> Path:
 
 def load_model(path: str | os.PathLike) -> Model:
     """Load a checkpoint; anything that is not one, or one from another version, is a clear error."""
-    from linknet.vision.bodies import BodyDetector
-    from linknet.vision.joints import JointDetector
-
     path = Path(path)
     if not path.is_file():
         raise LinknetError("no such checkpoint file", path)

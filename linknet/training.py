@@ -87,8 +87,8 @@ def _scalar_series(prefix: str, stats: dict):
 
 
 def run_training(config: Config, progress: bool = False) -> dict:
+    # imported here: tensorboard takes seconds to import, and only a training run writes logs
     from torch.utils.tensorboard import SummaryWriter
-
 
     if config.train.threads:
         torch.set_num_threads(config.train.threads)

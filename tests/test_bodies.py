@@ -8,15 +8,22 @@ from test_geodesic import draw_toy_linkage
 from linknet.candidates import Candidates
 from linknet.data.labels import Label
 from linknet.errors import LinknetError
+from linknet.evaluation.metrics import (
+    average_precision,
+    match_joints,
+    match_radius,
+    mean_average_precision,
+    pair_truth,
+    scoring_truth,
+)
 from linknet.mechanics.linkage import Linkage
 from linknet.vision.bodies import (
     BodyDetector,
     all_pairs,
-    evaluate_bodies,
+    cached_geodesic_features,
     filter_unused_joints,
     pair_features,
     pair_samples,
-    pair_truth,
     quadratic_map,
     stacked_joint_detections,
     svm_dimension,
@@ -108,10 +115,37 @@ def test_pair_truth_matches_joints_and_ignores_extra_points():
     xy = np.array([[203.0, 98.0], [99.0, 104.0], [195.0, 196.0], [301.0, 251.0], [50.0, 250.0]])
     conf = np.array([3.0, 2.0, 1.0, 1.0, 0.5])
     pairs = all_pairs(5)
-    is_true, scored = pair_truth(pairs, xy, conf, label)
+    truth = scoring_truth(label)
+    match = match_joints(xy, conf, truth.linkage.joints, match_radius(400, 300), truth.ignore_xy)
+    is_true, scored = pair_truth(pairs, match.pred_to_true, truth.linkage.edges)
     truth = {tuple(p) for p, y in zip(pairs.tolist(), is_true) if y}
     assert truth == {(0, 1), (0, 2)}
     assert {tuple(p) for p, s in zip(pairs.tolist(), scored) if not s} == {(0, 3), (1, 3), (2, 3), (3, 4)}
+
+
+def evaluate_bodies(detector: BodyDetector, images, labels, detections, cache: dict | None = None) -> dict:
+    """Body AP (section 6.3) over every pair of the given joint detections, pooled and per subset.
+
+    A pair is a true positive when its joints match true joints that share a true edge, each true
+    edge once; the recall denominator is every true edge, so undetected ones count as missed.
+    """
+    per_subset: dict[str, list] = {}
+    for grey, label, (xy, conf) in zip(images, labels, detections):
+        features = cached_geodesic_features(grey, xy, detector.geodesic, cache) if len(xy) > 1 else None
+        pairs, pconf = detector.score_pairs(grey, xy, conf, features)
+        truth = scoring_truth(label)
+        match = match_joints(xy, conf, truth.linkage.joints, match_radius(label.width, label.height), truth.ignore_xy)
+        tp, scored = pair_truth(pairs, match.pred_to_true, truth.linkage.edges, confidence=pconf)
+        entry = per_subset.setdefault(label.subset or "all", [[], [], 0])
+        entry[0].append(pconf[scored])
+        entry[1].append(tp[scored])
+        entry[2] += len(truth.linkage.edges)
+    pooled = [np.concatenate([c for e in per_subset.values() for c in e[0]]),
+              np.concatenate([t for e in per_subset.values() for t in e[1]]),
+              sum(e[2] for e in per_subset.values())]
+    aps = {s: average_precision(np.concatenate(c), np.concatenate(t), n) for s, (c, t, n) in per_subset.items()}
+    return {"ap": average_precision(*pooled), "ap_per_subset": aps, "map": mean_average_precision(aps),
+            "true_edges": int(pooled[2]), "pairs": int(len(pooled[0]))}
 
 
 class RecordingJointTrainer:

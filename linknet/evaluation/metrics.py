@@ -247,6 +247,26 @@ def ignored_edges(pred_edges, pred_to_true, optional_edges: Iterable = ()) -> np
     return out
 
 
+
+def pair_truth(pairs, pred_to_true, true_edges, optional_edges: Iterable = (), confidence=None
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Which detected pairs of joints are true connections, and which are scored at all: the one
+    scorer of connections (body training, body AP, the studies).
+
+    A pair is true when both its joints match true joints (``pred_to_true`` of
+    :func:`match_joints`) that share an edge of ``true_edges``, each true edge once, greedily by
+    ``confidence`` (:func:`match_edges`; None: the pairs' order). Pairs touching an ignored joint
+    (an extra point) or mapping onto an ``optional_edges`` entry are not scored
+    (:func:`ignored_edges`).
+
+    Returns:
+        ``(is_true (P,), scored (P,))`` bool.
+    """
+    pairs = np.asarray(pairs, np.int64).reshape(-1, 2)
+    confidence = np.zeros(len(pairs)) if confidence is None else confidence
+    return (match_edges(pairs, confidence, pred_to_true, true_edges),
+            ~ignored_edges(pairs, pred_to_true, optional_edges))
+
 # --------------------------------------------------------------------------- PR curves and AP
 
 

@@ -12,11 +12,10 @@ so a killed evaluation picks up where it stopped):
   (SVM4, SVM2, |d_g|, |t_g|), and the optimizer runs ``optimizer.runs`` times per image under
   each requested condition of Table 5.
 
-Both work on *stages*: an object with ``detect(grey) -> (xy, conf)`` (g1 + h1),
-``score_pairs(grey, xy, conf) -> (pairs, conf)`` (g2 on every pair) and
-``optimize(candidates, seed) -> result`` (h3, a :class:`linknet.structure.optimize.OptimizationResult`
-or anything with ``solutions`` and ``runs[k].solutions``). :class:`ModelStages` adapts a trained
-:class:`linknet.pipeline.Model`; tests pass small fakes.
+Both run the recognizer as :mod:`linknet.pipeline` builds and chains it (:func:`linknet.pipeline.recognize`
+on *stages*: an object with ``detect``, ``score_pairs`` and ``optimize``, a
+:class:`linknet.pipeline.Stages` for a trained model; tests pass small fakes), and keep only the
+protocol (subsets, conditions, runs) and its bookkeeping.
 
 Metric conventions (see :mod:`linknet.evaluation.metrics`): matching radius 2 % of the image diagonal;
 top-N is counted per optimization run (the paper's "percentage of runs"), over all images and
@@ -29,38 +28,45 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterable, Protocol
+from typing import Callable, Iterable
 
 import numpy as np
+import torch
+from tqdm import tqdm
 
-from linknet.candidates import Candidates, Solution, recognition_json
+from linknet.candidates import Candidates, Solution
 from linknet.config import Config
+from linknet.data.datasets import cached_split, split_subsets
+from linknet.data.labels import load_dataset
 from linknet.errors import LinknetError
 from linknet.evaluation.metrics import (
     MATCH_FRACTION,
     Truth,
     average_precision,
     correction_steps,
-    ignored_edges,
-    match_edges,
     match_joints,
     match_radius,
     mean_average_precision,
+    pair_truth,
+    scoring_truth,
     solution_correct,
     solvable,
     user_effort_ratio,
 )
-from linknet.fileio import atomic_write_json, read_json
+from linknet.fileio import atomic_write, atomic_write_json, load_grey, read_json
+from linknet.mechanics.linkage import Linkage
+from linknet.pipeline import SubsetDetectors, prepare_image, recognize, train_subset_detectors
+from linknet.vision.bodies import BODY_METHODS
+from linknet.vision.joints import JOINT_METHODS, joint_variants
 
-#: Joint detection methods of Tables 3 and 6.
-JOINT_METHODS = ("SVM", "CSVM", "SVM+FG", "CSVM+FG")
-#: Body detection methods of Tables 4 and 7 (each with SVM+FG and CSVM+FG joints), and ours:
-#: SVM6 (SVM4's features plus the joint a pair's path passes) and SVM7 (SVM6's plus the straight
-#: segment's ink, on a quadratic feature map), see linknet.vision.bodies.
-BODY_METHODS = ("SVM4", "SVM2", "|d_g|", "|t_g|", "SVM6", "SVM7")
-BODY_CODES = {"SVM4": "svm4", "SVM2": "svm2", "|d_g|": "dg", "|t_g|": "tg", "SVM6": "svm6", "SVM7": "svm7"}
+#: Joint detection methods of Tables 3 and 6 (Table 1's: each joint detector, with and without h1).
+JOINT_LABELS = tuple(v.label for v in joint_variants())
+#: Joint methods whose detections the body detectors are trained and compared on (Tables 4 and 7).
+BODY_JOINT_LABELS = tuple(v.label for v in joint_variants() if v.foreground)
+#: Body detection methods of Tables 4 and 7, and ours (SVM6, SVM7; see linknet.vision.bodies).
+BODY_LABELS = tuple(m.label for m in BODY_METHODS.values())
 TOP_N = (1, 5)
 
 
@@ -78,13 +84,18 @@ class Condition:
         return f"{self.joints} / {self.bodies} / {'GRAPH-THEORETIC' if self.constraints == 'graph' else 'NAIVE'}"
 
 
+def _condition(id: int, joints: str, bodies: str, constraints: str) -> Condition:
+    """A condition named by config names (foreground-filtered ``joints``), labelled from the registries."""
+    return Condition(id, JOINT_METHODS[joints].variant(True).label, BODY_METHODS[bodies].label, constraints)
+
+
 CONDITIONS = {
     c.id: c for c in (
-        Condition(1, "SVM+FG", "SVM4", "naive"), Condition(2, "CSVM+FG", "SVM4", "naive"),
-        Condition(3, "SVM+FG", "SVM2", "naive"), Condition(4, "CSVM+FG", "SVM2", "naive"),
-        Condition(5, "SVM+FG", "SVM4", "graph"), Condition(6, "CSVM+FG", "SVM4", "graph"),
-        Condition(7, "SVM+FG", "SVM2", "graph"), Condition(8, "CSVM+FG", "SVM2", "graph"),
-        Condition(9, "CSVM+FG", "SVM6", "graph"), Condition(10, "CSVM+FG", "SVM7", "graph"))
+        _condition(1, "svm", "svm4", "naive"), _condition(2, "csvm", "svm4", "naive"),
+        _condition(3, "svm", "svm2", "naive"), _condition(4, "csvm", "svm2", "naive"),
+        _condition(5, "svm", "svm4", "graph"), _condition(6, "csvm", "svm4", "graph"),
+        _condition(7, "svm", "svm2", "graph"), _condition(8, "csvm", "svm2", "graph"),
+        _condition(9, "csvm", "svm6", "graph"), _condition(10, "csvm", "svm7", "graph"))
 }
 
 
@@ -104,12 +115,6 @@ def parse_conditions(text: str | Iterable[int]) -> tuple[int, ...]:
     if bad or not ids:
         raise LinknetError(f"conditions must be ids 1-8 of Table 5 or 9-10 (ours), got {text!r}", "--conditions")
     return tuple(sorted(set(ids)))
-
-
-class Stages(Protocol):
-    def detect(self, grey: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
-    def score_pairs(self, grey: np.ndarray, xy: np.ndarray, conf: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
-    def optimize(self, candidates: Candidates, seed: int): ...
 
 
 # --------------------------------------------------------------------------- per-image records
@@ -136,8 +141,7 @@ def body_record(pairs, pair_conf, pred_to_true, truth: Truth) -> dict:
     as missed connections.
     """
     pairs = np.asarray(pairs, np.int64).reshape(-1, 2)
-    tp = match_edges(pairs, pair_conf, pred_to_true, truth.required_edges)
-    scored = ~ignored_edges(pairs, pred_to_true, truth.optional_edges)
+    tp, scored = pair_truth(pairs, pred_to_true, truth.required_edges, truth.optional_edges, pair_conf)
     return detection_record(pair_conf, tp, scored, len(truth.required_edges))
 
 
@@ -155,7 +159,6 @@ def optimization_record(candidates: Candidates, result, truth: Truth, radius: fl
     runs = [correct_rank(r.solutions, truth, radius) for r in result.runs]
     top = result.solutions[0].linkage if result.solutions else None
     if top is None:
-        from linknet.mechanics.linkage import Linkage
         top = Linkage(np.zeros((0, 2)), [])
     steps = correction_steps(top, truth, radius)
     return {
@@ -293,130 +296,34 @@ def check_cache_key(out: Path, key: dict) -> None:
     atomic_write_json(path, key)
 
 
-# --------------------------------------------------------------------------- stages from a model
-
-
-class ModelStages:
-    """The stages of a trained :class:`linknet.pipeline.Model` (optionally overridden).
-
-    Args:
-        model: the trained model (its config says the joint method and foreground filter).
-        joint_detector, body_detector: replace the model's detectors (the protocol's variants).
-        use_context, foreground: which joint method of Table 1 (None: the model config's).
-        constraints: the optimizer's mechanical constraints (None: the model config's).
-        feature_cache: a dict memoising the geodesic features of joint sets (shared by the
-            variants evaluated on one image).
-    """
-
-    def __init__(self, model, joint_detector=None, body_detector=None, use_context: bool | None = None,
-                 foreground: bool | None = None, constraints: str | None = None,
-                 feature_cache: dict | None = None):
-        self.config: Config = model.config
-        self.joint_detector = joint_detector if joint_detector is not None else model.joints
-        self.body_detector = body_detector if body_detector is not None else model.bodies
-        self.use_context = use_context
-        self.foreground = self.config.joints.foreground if foreground is None else foreground
-        opt = self.config.optimizer
-        self.optimizer_config = replace(opt, constraints=constraints) if constraints else opt
-        self._features: dict = {} if feature_cache is None else feature_cache
-
-    def detect(self, grey: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        from linknet.pipeline import detect_joints
-
-        config = self.config
-        if self.foreground != config.joints.foreground:
-            config = replace(config, joints=replace(config.joints, foreground=self.foreground))
-        return detect_joints(self.joint_detector, grey, config, use_context=self.use_context)
-
-    def score_pairs(self, grey, xy, conf):
-        from linknet.vision.bodies import cached_geodesic_features
-
-        features = cached_geodesic_features(grey, xy, self.body_detector.geodesic, self._features) if len(xy) > 1 else None
-        return self.body_detector.score_pairs(grey, xy, conf, features)
-
-    def optimize(self, candidates: Candidates, seed: int):
-        from linknet.structure.optimize import optimize
-
-        return optimize(candidates, self.optimizer_config, seed=seed)
-
-
-def candidates_from_pairs(xy, conf, pairs, pair_conf) -> Candidates:
-    """g2's positive connections then h2 (as :meth:`linknet.vision.bodies.BodyDetector.score`)."""
-    from linknet.vision.bodies import filter_unused_joints, positive_connections
-
-    return filter_unused_joints(positive_connections(xy, conf, pairs, pair_conf))
-
-
 # --------------------------------------------------------------------------- --data mode
 
 
 RESULT_KEYS = ("joint_ap", "body_ap", "solvable", "solved", "top1", "top5", "user_effort_ratio")
 
 
-def _run_json(result, scale: tuple[float, float]) -> list[dict]:
-    """Each run's ordered solutions, compactly (SPEC section 2 extension ``runs``)."""
-    out = []
-    for r in result.runs:
-        out.append({"seed": int(getattr(r, "seed", 0)),
-                    "solutions": [_scaled(s, scale).to_json(k) for k, s in enumerate(r.solutions, start=1)]})
-    return out
-
-
-def _scaled(solution: Solution, scale: tuple[float, float]) -> Solution:
-    """A solution at working scale, in label (input image) pixels."""
-    from linknet.mechanics.linkage import Linkage
-
-    lk = solution.linkage
-    return Solution(Linkage(lk.joints / np.asarray(scale, np.float64), lk.edges, lk.ground),
-                    solution.candidate_joints, solution.feasible, solution.objectives)
-
-
-def evaluate_image(stages: Stages, grey: np.ndarray, scale: float | tuple[float, float], label, truth: Truth,
+def evaluate_image(stages, grey: np.ndarray, scale: float | tuple[float, float], label, truth: Truth,
                    radius: float, seed: int) -> tuple[dict, dict]:
-    """Every stage on one image at working scale; metrics in label pixels.
+    """Every stage on one image at working scale (:func:`linknet.pipeline.recognize`); metrics in
+    label pixels.
 
-    ``scale``: working pixels per label pixel, one number or ``(sx, sy)``.
+    ``scale``: working pixels per label pixel, one number or ``(sx, sy)``; the stages' points
+    are mapped back as the recognizer maps them (pixel centres onto pixel centres).
 
     Returns:
         ``(record, prediction)``: the metrics record and the SPEC section 2 prediction (with the
-        per-run solutions under ``runs``).
+        per-run solutions under ``runs``), what ``linknet recognize`` writes for the image.
     """
     scale = (float(scale), float(scale)) if np.isscalar(scale) else (float(scale[0]), float(scale[1]))
-    t0 = time.perf_counter()
-    xy, conf = stages.detect(grey)
-    xy = np.asarray(xy, np.float64).reshape(-1, 2)
-    conf = np.asarray(conf, np.float64).reshape(-1)
-    pairs, pconf = stages.score_pairs(grey, xy, conf)
-    cands = candidates_from_pairs(xy, conf, pairs, pconf)
-    t1 = time.perf_counter()
-    result = stages.optimize(cands, seed)
-    t2 = time.perf_counter()
-    xy_label = xy / np.asarray(scale)
-    cands_label = cands.scaled(1 / scale[0], 1 / scale[1])
-    jrec, p2t = joint_record(xy_label, conf, truth, radius)
-    brec = body_record(pairs, pconf, p2t, truth)
-    solutions = [_scaled(s, scale) for s in result.solutions]
-    scaled_result = _ScaledResult(solutions, [[_scaled(s, scale) for s in r.solutions] for r in result.runs])
-    orec = optimization_record(cands_label, scaled_result, truth, radius)
-    record = {"joints": jrec, "bodies": brec, "optimization": orec,
-              "seconds": {"detection": t1 - t0, "optimization": t2 - t1}}
-    prediction = recognition_json(label.image, label.width, label.height, cands_label, solutions,
-                                  runs=_run_json(result, scale))
-    return record, prediction
+    rec = recognize(stages, grey, seed).to_input(scale)
+    jrec, p2t = joint_record(rec.joints, rec.joint_confidence, truth, radius)
+    brec = body_record(rec.pairs, rec.pair_confidence, p2t, truth)
+    orec = optimization_record(rec.candidates, rec.result, truth, radius)
+    record = {"joints": jrec, "bodies": brec, "optimization": orec, "seconds": dict(rec.seconds)}
+    return record, rec.to_json(label.image, label.width, label.height, runs=True)
 
 
-@dataclass
-class _Run:
-    solutions: list
-
-
-class _ScaledResult:
-    def __init__(self, solutions, runs):
-        self.solutions = solutions
-        self.runs = [_Run(r) for r in runs]
-
-
-def evaluate_dataset(stages: Stages, samples: list, out: str | Path, radius_fraction: float = MATCH_FRACTION,
+def evaluate_dataset(stages, samples: list, out: str | Path, radius_fraction: float = MATCH_FRACTION,
                      truth_of: Callable | None = None, seed: int = 0, progress: bool = False,
                      load: Callable | None = None) -> tuple[dict, list[dict]]:
     """Evaluate a trained recognizer on every sample of a SPEC dataset (no training).
@@ -425,28 +332,25 @@ def evaluate_dataset(stages: Stages, samples: list, out: str | Path, radius_frac
     metrics record) per image; images with both files are not recomputed.
 
     Args:
-        stages: the recognizer's stages (:class:`ModelStages` for a trained model).
+        stages: the recognizer's stages (:func:`linknet.pipeline.model_stages` of a trained model).
         samples: :class:`linknet.data.labels.Sample` list.
         out: output folder.
         radius_fraction: matching radius as a fraction of the image diagonal.
         truth_of: ``label -> Truth`` (default :func:`linknet.evaluation.metrics.scoring_truth`).
         seed: optimizer seed (each image gets ``seed`` + its index).
         load: ``path -> (grey at working scale, (sx, sy) working pixels per image pixel)``
-            (default: the recognizer's :func:`linknet.interface.recognize.prepare_image`).
+            (default: the recognizer's :func:`linknet.pipeline.prepare_image`).
 
     Returns:
         ``(results, records)``: the results dict (:func:`dataset_results`, what results.json
         holds) and the per-image metric records it pooled.
     """
-    from linknet.evaluation.metrics import scoring_truth
-
     out = Path(out)
     truth_of = truth_of or scoring_truth
     load = load or _prepare
     records = []
     items = list(enumerate(samples))
     if progress:
-        from tqdm import tqdm
         items = tqdm(items, desc="images", unit="image")
     for index, sample in items:
         label = sample.label
@@ -466,10 +370,8 @@ def evaluate_dataset(stages: Stages, samples: list, out: str | Path, radius_frac
 
 
 def _prepare(path) -> tuple[np.ndarray, tuple[float, float]]:
-    from linknet.interface.recognize import prepare_image
-
     prep = prepare_image(path)
-    return prep.grey, (prep.sx, prep.sy)
+    return prep.grey, prep.scale
 
 
 def dataset_results(records: list[dict], radius_fraction: float) -> dict:
@@ -500,67 +402,17 @@ def dataset_results(records: list[dict], radius_fraction: float) -> dict:
 # --------------------------------------------------------------------------- the split protocol
 
 
-@dataclass
-class SubsetDetectors:
-    """Detectors trained without one test subset: a CSVM joint detector (its root classifier is
-    the plain SVM) and a body detector per (joint method, body method)."""
-
-    joints: object
-    bodies: dict  # {("SVM+FG", "SVM4"): BodyDetector, ...}
-
-
-def joint_variant(method: str) -> tuple[bool, bool]:
-    """(use_context, foreground) of a joint method of Table 1."""
-    return method.startswith("CSVM"), method.endswith("+FG")
-
-
-def train_subset_detectors(images: list[np.ndarray], labels: list, config: Config, seed: int,
-                           progress: bool = False) -> SubsetDetectors:
-    """Train one test subset's detectors on the other subsets' images (section 6.2).
-
-    One CSVM joint detector serves all four joint methods (root only = SVM; with or without the
-    foreground filter). The body detectors use 5-fold stacking: the fold detectors are trained
-    once (as :func:`linknet.pipeline.train` trains them, :func:`~linknet.pipeline.fold_config`)
-    and their out-of-fold detections reused by every body method.
-    """
-    from linknet.pipeline import detect_joints, fold_config
-    from linknet.vision.bodies import body_training_options, stacked_joint_detections, train_body_detector
-    from linknet.vision.joints import train_joint_detector
-
-    joint_config = replace(config.joints, method="csvm")
-    cfg = replace(config, joints=joint_config)
-
-    joints = train_joint_detector(images, labels, joint_config, config.features, seed=seed)
-    fold_joints = fold_config(cfg).joints
-    fold_detectors: dict = {}
-
-    def memo_train(ims, lbs):
-        key = tuple(id(i) for i in ims)
-        if key not in fold_detectors:
-            fold_detectors[key] = train_joint_detector(ims, lbs, fold_joints, config.features, seed=seed)
-        return fold_detectors[key]
-
-    bodies = {}
-    features: dict = {}
-    for jm in ("SVM+FG", "CSVM+FG"):
-        use_context, fg = joint_variant(jm)
-        jcfg = replace(cfg, joints=replace(joint_config, foreground=fg))
-        detections, _ = stacked_joint_detections(
-            images, labels, memo_train, lambda det, grey: detect_joints(det, grey, jcfg, use_context=use_context),
-            config.bodies.folds, seed, progress)
-        for bm in BODY_METHODS:
-            options = body_training_options(replace(config.bodies, method=BODY_CODES[bm]))
-            bodies[(jm, bm)] = train_body_detector(images, labels, detections=detections, seed=seed,
-                                                   cache=features, **options)
-    return SubsetDetectors(joints, bodies)
-
-
-def _stages_for(model, detectors: SubsetDetectors, joint_method: str, body_method: str,
-                constraints: str | None = None, feature_cache: dict | None = None) -> ModelStages:
-    use_context, fg = joint_variant(joint_method)
-    return ModelStages(model, detectors.joints, detectors.bodies.get((joint_method, body_method)),
-                       use_context=use_context, foreground=fg, constraints=constraints,
-                       feature_cache=feature_cache)
+def _subset_samples(samples: list, subset: str, config: Config, max_images: int) -> tuple[list, list]:
+    """(training, test) samples of held-out ``subset``: the other subsets' images (or
+    ``evaluate.train_images`` of them, drawn at random, seeded) and its first ``max_images``."""
+    test = [s for s in samples if s.label.subset == subset]
+    train = [s for s in samples if s.label.subset != subset]
+    if 0 < config.evaluate.train_images < len(train):
+        pick = np.random.default_rng(config.train.seed).choice(len(train), config.evaluate.train_images, replace=False)
+        train = [train[i] for i in sorted(pick)]
+    if max_images > 0:
+        test = test[:max_images]
+    return train, test
 
 
 def evaluate_split(split: str, config: Config, out: str | Path, conditions: Iterable[int] = (5,),
@@ -570,7 +422,7 @@ def evaluate_split(split: str, config: Config, out: str | Path, conditions: Iter
 
     For each test subset: train on every other subset (cached as ``cache/SUBSET/detectors.pt``),
     then per test image: joint AP records of SVM, CSVM, SVM+FG, CSVM+FG; body AP records of the
-    eight (joint, body) combinations; and per requested condition the optimization record
+    (joint, body) combinations; and per requested condition the optimization record
     (``optimizer.runs`` NSGA-II runs). ``max_images`` > 0 evaluates only the first that many
     images of each test subset; ``config.evaluate.train_images`` > 0 trains each subset's
     detectors on that many images drawn at random (seeded) from the other subsets.
@@ -578,117 +430,108 @@ def evaluate_split(split: str, config: Config, out: str | Path, conditions: Iter
     Returns:
         ``(results, records)``: :func:`split_results` and the per-image records it pooled.
     """
-    from linknet.data.datasets import cached_split, split_subsets
-    from linknet.data.labels import load_dataset
-    from linknet.evaluation.metrics import scoring_truth
-    from linknet.fileio import load_grey
-    from linknet.pipeline import Model
-
     out = Path(out)
     conditions = parse_conditions(conditions)
     log = log or (lambda msg: None)
     samples = load_dataset(cached_split(split, config, progress=progress))
     _, test_subsets = split_subsets(split)
-    test_subsets = tuple(config.data.test_subsets or test_subsets)
     records: list[dict] = []
     timings: dict = {}
-    for subset in test_subsets:
-        test = [s for s in samples if s.label.subset == subset]
-        train = [s for s in samples if s.label.subset != subset]
-        if 0 < config.evaluate.train_images < len(train):
-            pick = np.random.default_rng(config.train.seed).choice(len(train), config.evaluate.train_images, replace=False)
-            train = [train[i] for i in sorted(pick)]
-        if max_images > 0:
-            test = test[:max_images]
+    for subset in tuple(config.data.test_subsets or test_subsets):
+        train, test = _subset_samples(samples, subset, config, max_images)
         if not test:
             raise LinknetError(f"test subset {subset!r} has no images", split)
-        t0 = time.perf_counter()
-        detectors_path = out / "cache" / subset / "detectors.pt"
-        seconds_path = out / "cache" / subset / "seconds.json"
-        trained = not detectors_path.is_file()
-        detectors = _cached_detectors(detectors_path, train, config, progress, log, subset)
-        elapsed = time.perf_counter() - t0
-        spent = accumulate_seconds(seconds_path, {"training": elapsed} if trained else {}, replace=("training",))
-        timings[subset] = {"training": spent.get("training", elapsed), "train_images": len(train),
-                           "test_images": len(test)}
-        model = Model(config, detectors.joints, None)
-        t0 = time.perf_counter()
-        items = list(enumerate(test))
-        if progress:
-            from tqdm import tqdm
-            items = tqdm(items, desc=f"{subset}", unit="image")
-        for index, sample in items:
-            label = sample.label
-            truth = scoring_truth(label)
-            radius = match_radius(label.width, label.height, config.evaluate.match_radius)
-            folder = out / "cache" / subset
-            grey_cache: list = []
-            features: dict = {}  # geodesic features, shared by the variants of this image
-
-            def grey(sample=sample):
-                if not grey_cache:
-                    grey_cache.append(load_grey(sample.image_path))
-                return grey_cache[0]
-
-            det = cached_json(folder / f"{sample.name}.detections.json",
-                              lambda: _detection_records(model, detectors, grey(), truth, radius, features))
-            rec = {"name": sample.name, "subset": subset, "radius": radius, "joints": det["joints"],
-                   "bodies": det["bodies"], "conditions": {}}
-            for cid in conditions:
-                cond = CONDITIONS[cid]
-
-                def compute(cond=cond):
-                    stages = _stages_for(model, detectors, cond.joints, cond.bodies, cond.constraints, features)
-                    record, prediction = evaluate_image(stages, grey(), 1.0, label, truth, radius,
-                                                        config.train.seed + index)
-                    atomic_write_json(out / "predictions" / f"c{cond.id}" / f"{sample.name}.json", prediction)
-                    return record
-
-                rec["conditions"][str(cid)] = cached_json(folder / f"{sample.name}.c{cid}.json", compute)
-            records.append(rec)
-        spent = accumulate_seconds(seconds_path, {"evaluation": time.perf_counter() - t0})
-        timings[subset]["evaluation"] = spent["evaluation"]
+        subset_records, timings[subset] = evaluate_subset(subset, train, test, config, out, conditions,
+                                                          progress, log)
+        records += subset_records
     return split_results(split, records, conditions, config.evaluate.match_radius, timings), records
 
 
-def _detection_records(model, detectors: SubsetDetectors, grey: np.ndarray, truth: Truth, radius: float,
-                       features: dict | None = None) -> dict:
-    """Joint records of the four joint methods and body records of the eight combinations."""
+def evaluate_subset(subset: str, train: list, test: list, config: Config, out: Path, conditions: tuple[int, ...],
+                    progress: bool = False, log: Callable[[str], None] = lambda msg: None
+                    ) -> tuple[list[dict], dict]:
+    """One held-out subset of the split protocol: its detectors (trained on ``train``, or read
+    back from the cache), then every test image. Returns the image records and the timings."""
+    t0 = time.perf_counter()
+    folder = out / "cache" / subset
+    seconds_path = folder / "seconds.json"
+    trained = not (folder / "detectors.pt").is_file()
+    detectors = cached_detectors(folder / "detectors.pt", train, config, progress, log, subset)
+    elapsed = time.perf_counter() - t0
+    spent = accumulate_seconds(seconds_path, {"training": elapsed} if trained else {}, replace=("training",))
+    timings = {"training": spent.get("training", elapsed), "train_images": len(train), "test_images": len(test)}
+    t0 = time.perf_counter()
+    items = list(enumerate(test))
+    if progress:
+        items = tqdm(items, desc=f"{subset}", unit="image")
+    records = [_split_image_record(detectors, sample, index, subset, config, out, conditions)
+               for index, sample in items]
+    timings["evaluation"] = accumulate_seconds(seconds_path, {"evaluation": time.perf_counter() - t0})["evaluation"]
+    return records, timings
+
+
+def _split_image_record(detectors: SubsetDetectors, sample, index: int, subset: str, config: Config, out: Path,
+                        conditions: tuple[int, ...]) -> dict:
+    """Detection records of one test image and its optimization record per condition (cached)."""
+    label = sample.label
+    truth = scoring_truth(label)
+    radius = match_radius(label.width, label.height, config.evaluate.match_radius)
+    folder = out / "cache" / subset
+    grey_cache: list = []
+    features: dict = {}  # geodesic features, shared by the variants of this image
+
+    def grey():
+        if not grey_cache:
+            grey_cache.append(load_grey(sample.image_path))
+        return grey_cache[0]
+
+    det = cached_json(folder / f"{sample.name}.detections.json",
+                      lambda: detection_records(detectors, config, grey(), truth, radius, features))
+    rec = {"name": sample.name, "subset": subset, "radius": radius, "joints": det["joints"],
+           "bodies": det["bodies"], "conditions": {}}
+    for cid in conditions:
+        cond = CONDITIONS[cid]
+
+        def compute(cond=cond):
+            stages = detectors.stages(config, cond.joints, cond.bodies, cond.constraints, features)
+            record, prediction = evaluate_image(stages, grey(), 1.0, label, truth, radius, config.train.seed + index)
+            atomic_write_json(out / "predictions" / f"c{cond.id}" / f"{sample.name}.json", prediction)
+            return record
+
+        rec["conditions"][str(cid)] = cached_json(folder / f"{sample.name}.c{cid}.json", compute)
+    return rec
+
+
+def detection_records(detectors: SubsetDetectors, config: Config, grey: np.ndarray, truth: Truth, radius: float,
+                      features: dict | None = None) -> dict:
+    """Joint records of every joint method and body records of every (joint, body) combination."""
     joints, bodies = {}, {}
     matches = {}
-    for jm in JOINT_METHODS:
-        stages = _stages_for(model, detectors, jm, "SVM4")
-        xy, conf = stages.detect(grey)
+    for jm in JOINT_LABELS:
+        xy, conf = detectors.stages(config, jm).detect(grey)
         joints[jm], p2t = joint_record(xy, conf, truth, radius)
         matches[jm] = (xy, conf, p2t)
-    for (jm, bm), body in detectors.bodies.items():
+    for jm, bm in detectors.bodies:
         xy, conf, p2t = matches[jm]
-        stages = _stages_for(model, detectors, jm, bm, feature_cache=features)
-        pairs, pconf = stages.score_pairs(grey, xy, conf)
+        pairs, pconf = detectors.stages(config, jm, bm, feature_cache=features).score_pairs(grey, xy, conf)
         bodies[f"{jm} {bm}"] = body_record(pairs, pconf, p2t, truth)
     return {"joints": joints, "bodies": bodies}
 
 
-def _cached_detectors(path: Path, train: list, config: Config, progress: bool, log, subset: str) -> SubsetDetectors:
-    """Train (or reload) one test subset's detectors; the file is written atomically."""
-    import torch
-
-    from linknet.fileio import atomic_write, load_grey
-    from linknet.vision.bodies import BodyDetector
-    from linknet.vision.joints import JointDetector
-
+def cached_detectors(path: Path, train: list, config: Config, progress: bool = False,
+                     log: Callable[[str], None] = lambda msg: None, subset: str = "") -> SubsetDetectors:
+    """One test subset's detectors, read from ``path`` or trained on the ``train`` samples
+    (:func:`linknet.pipeline.train_subset_detectors`) and written there atomically."""
     if path.is_file():
         try:
-            state = torch.load(path, map_location="cpu", weights_only=True)
-            return SubsetDetectors(JointDetector.from_state(state["joints"]),
-                                   {tuple(k.split("|", 1)): BodyDetector.from_state(v) for k, v in state["bodies"].items()})
+            return SubsetDetectors.from_state(torch.load(path, map_location="cpu", weights_only=True))
         except Exception:  # a stale or foreign file: train again
             pass
     log(f"training detectors without subset {subset} on {len(train)} images")
     images = [load_grey(s.image_path) for s in train]
     labels = [s.label for s in train]
     det = train_subset_detectors(images, labels, config, config.train.seed, progress)
-    state = {"joints": det.joints.to_state(), "bodies": {f"{jm}|{bm}": b.to_state() for (jm, bm), b in det.bodies.items()}}
+    state = det.to_state()
     atomic_write(path, lambda f: torch.save(state, f))
     return det
 
@@ -696,9 +539,9 @@ def _cached_detectors(path: Path, train: list, config: Config, progress: bool, l
 def split_results(split: str, records: list[dict], conditions: Iterable[int], radius_fraction: float,
                   timings: dict | None = None) -> dict:
     """results.json of :func:`evaluate_split`: Tables 3/6 (joint AP), 4/7 (body AP), Figures 17/20."""
-    joints = {jm: detection_summary([(r["subset"], r["joints"][jm]) for r in records]) for jm in JOINT_METHODS}
+    joints = {jm: detection_summary([(r["subset"], r["joints"][jm]) for r in records]) for jm in JOINT_LABELS}
     combos = sorted({k for r in records for k in r["bodies"]},
-                    key=lambda k: (BODY_METHODS.index(k.split(" ", 1)[1]), k))
+                    key=lambda k: (BODY_LABELS.index(k.split(" ", 1)[1]), k))
     bodies = {k: detection_summary([(r["subset"], r["bodies"][k]) for r in records]) for k in combos}
     optimization = {str(c): dict(optimization_summary([(r["subset"], r["conditions"][str(c)]["optimization"])
                                                        for r in records]), condition=CONDITIONS[c].name)

@@ -7,13 +7,16 @@ its per-image records); nothing is recomputed beyond pooling the records into cu
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
 
+from linknet.candidates import read_recognition
 from linknet.evaluation.metrics import average_precision, pr_curve
-from linknet.evaluation.protocol import BODY_METHODS, CONDITIONS, JOINT_METHODS, TOP_N, _pool
-from linknet.fileio import atomic_write_bytes
+from linknet.evaluation.protocol import BODY_JOINT_LABELS, BODY_LABELS, CONDITIONS, JOINT_LABELS, TOP_N, _pool
+from linknet.fileio import atomic_write_bytes, load_rgb
+from linknet.viz import draw_candidates, draw_linkage, side_by_side
 
 # The paper's published numbers (Eicholtz & Kara, Tables 3, 4, 6, 7; mAP rows and per subset).
 PAPER_JOINT_AP = {
@@ -33,7 +36,7 @@ PAPER_BODY_AP = {
                "user10": (0.65, 0.66, 0.15, 0.23, 0.07, 0.15, 0.11, 0.15),
                "mAP": (0.51, 0.53, 0.22, 0.28, 0.13, 0.18, 0.22, 0.28)},
 }
-BODY_COLUMNS = tuple(f"{jm} {bm}" for bm in BODY_METHODS for jm in ("SVM+FG", "CSVM+FG"))
+BODY_COLUMNS = tuple(f"{jm} {bm}" for bm in BODY_LABELS for jm in BODY_JOINT_LABELS)
 PAPER_BODY_COLUMNS = BODY_COLUMNS[:8]  # the paper's four methods
 #: Figures 17 and 20 are bar charts; the paper's text states these of their values.
 PAPER_OPTIMIZATION = {
@@ -90,12 +93,12 @@ def split_markdown(results: dict) -> str:
              "the mAP rows and the trends are comparable.", ""]
     ja = results["joint_ap"]
     lines += [f"## Joint detection AP (Table {table_j})", ""]
-    rows = [[s] + [_fmt(ja[m]["per_subset"].get(s)) for m in JOINT_METHODS] for s in subsets]
-    rows.append(["**mAP**"] + [f"**{_fmt(ja[m]['map'])}**" for m in JOINT_METHODS])
+    rows = [[s] + [_fmt(ja[m]["per_subset"].get(s)) for m in JOINT_LABELS] for s in subsets]
+    rows.append(["**mAP**"] + [f"**{_fmt(ja[m]['map'])}**" for m in JOINT_LABELS])
     rows.append(["paper mAP"] + [f"{v:.2f}" for v in PAPER_JOINT_AP[split]["mAP"]])
-    lines += _table(["subset"] + list(JOINT_METHODS), rows) + [""]
+    lines += _table(["subset"] + list(JOINT_LABELS), rows) + [""]
     lines += ["Paper, per subset:", ""]
-    lines += _table(["subset"] + list(JOINT_METHODS),
+    lines += _table(["subset"] + list(JOINT_LABELS),
                     [[s] + [f"{v:.2f}" for v in vals] for s, vals in PAPER_JOINT_AP[split].items()]) + [""]
     ba = results["body_ap"]
     cols = [c for c in BODY_COLUMNS if c in ba]
@@ -164,21 +167,25 @@ def _charts_block(results: dict) -> list[str]:
 # --------------------------------------------------------------------------- PNG charts
 
 
-def _save_figure(fig, path: Path) -> Path:
-    import io
+def _pyplot():
+    """matplotlib's pyplot on the file-only Agg backend, imported on first use: it costs a second
+    of start-up that the evaluation's library users (and report-less runs) need not pay."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
 
+
+def _save_figure(fig, path: Path) -> Path:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-    import matplotlib.pyplot as plt
-    plt.close(fig)
+    _pyplot().close(fig)
     return atomic_write_bytes(path, buf.getvalue())
 
 
 def optimization_chart(results: dict, path: Path) -> Path:
     """Bar chart of Figure 17/20: each metric per condition, error bars on the effort ratio."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
 
     conds = results["conditions"]
     fig, ax = plt.subplots(figsize=(11, 4))
@@ -203,9 +210,7 @@ def pr_chart(curves: dict[str, tuple[np.ndarray, np.ndarray, float | None]], tit
     As the paper's Figures 16 and 19: a body method's two curves share a colour, solid with
     SVM+FG joints and dashed with CSVM+FG ones.
     """
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
 
     fig, ax = plt.subplots(figsize=(5.5, 4.5))
     methods = list(dict.fromkeys(name.split(" ", 1)[-1] for name in curves))
@@ -225,7 +230,7 @@ def pr_chart(curves: dict[str, tuple[np.ndarray, np.ndarray, float | None]], tit
 
 def split_curves(records: list[dict], kind: str) -> dict[str, tuple]:
     """Pooled PR curves of every method in split records (``kind``: "joints" or "bodies")."""
-    names = JOINT_METHODS if kind == "joints" else [c for c in BODY_COLUMNS if records and c in records[0][kind]]
+    names = JOINT_LABELS if kind == "joints" else [c for c in BODY_COLUMNS if records and c in records[0][kind]]
     out = {}
     for name in names:
         conf, tp, n = _pool([r[kind][name] for r in records])
@@ -292,13 +297,14 @@ def write_tensorboard(logdir: str | Path, results: dict, records: list[dict], im
         records: the per-image records they came from.
         images: optional ``(tag, HWC uint8 array)`` pairs (detections and top solutions).
     """
+    # imported here: tensorboard takes seconds to import, and only this writer needs it
     from torch.utils.tensorboard import SummaryWriter
 
     writer = SummaryWriter(str(logdir))
     try:
         split = "joint_ap" in results and isinstance(results["joint_ap"], dict)
         if split:
-            for kind, names in (("joints", JOINT_METHODS), ("bodies", list(results["body_ap"]))):
+            for kind, names in (("joints", JOINT_LABELS), ("bodies", list(results["body_ap"]))):
                 for name in names:
                     add_pr_curve(writer, f"pr_{kind}/{name}/all", [r[kind][name] for r in records], step)
                     for s in results["subsets"]:
@@ -328,10 +334,6 @@ def write_tensorboard(logdir: str | Path, results: dict, records: list[dict], im
 
 def example_images(samples: list, predictions_dir: str | Path, count: int = 3) -> list[tuple[str, np.ndarray]]:
     """Detections and the top solution of the first ``count`` samples (as Figure 14)."""
-    from linknet.candidates import read_recognition
-    from linknet.fileio import load_rgb
-    from linknet.viz import draw_candidates, draw_linkage, side_by_side
-
     out = []
     for s in samples[:count]:
         path = Path(predictions_dir) / f"{s.name}.json"

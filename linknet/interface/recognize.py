@@ -2,9 +2,10 @@
 
 Where it sits: the user's end of the pipeline (issue 6), behind ``linknet recognize``. Each image
 is brought to the working scale the detectors were trained at (the longer side 800 px, the
-paper's 800 x 600 figures), recognized by :func:`linknet.pipeline.recognize`, and every
-coordinate is mapped back to the input image's pixels, so the JSON lands on the user's picture
-whatever its size. One bad file never stops the others: :func:`recognize_file` raises a one-line
+paper's 800 x 600 figures), recognized and mapped back to the input image's pixels by
+:mod:`linknet.pipeline` (:func:`~linknet.pipeline.prepare_image`,
+:func:`~linknet.pipeline.recognize_image`), so the JSON lands on the user's picture whatever its
+size; this module only reads and writes the files. One bad file never stops the others: :func:`recognize_file` raises a one-line
 :class:`~linknet.errors.LinknetError` naming the file and the fault, and the caller goes on.
 """
 
@@ -13,27 +14,29 @@ from __future__ import annotations
 import dataclasses
 import os
 import time
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from PIL import Image
 
-from linknet.candidates import Candidates, Solution, recognition_json
+from linknet.candidates import Candidates, Solution
 from linknet.config import config_from_dict, config_to_dict
 from linknet.errors import LinknetError
-from linknet.fileio import atomic_write_json, load_rgb, save_image
+from linknet.fileio import atomic_write_json, save_image
 from linknet.mechanics.linkage import Linkage
-from linknet.pipeline import load_model, recognize
+from linknet.pipeline import (  # noqa: F401  (the image preparation lives in the pipeline; re-exported)
+    MIN_INPUT_SIDE,
+    MIN_WORKING_SIDE,
+    WORKING_SIDE,
+    PreparedImage,
+    candidates_to_input,
+    load_model,
+    prepare_image,
+    recognize_image,
+)
 from linknet.viz import draw_candidates, draw_linkage, side_by_side
 
-#: Longer side of the image the detectors see (they were trained on 800 x 600 figures).
-WORKING_SIDE = 800
-#: Inputs smaller than this are icons, not drawings of a linkage.
-MIN_INPUT_SIDE = 32
-#: The shorter side at working scale must hold one 64 px detector window.
-MIN_WORKING_SIDE = 64
 #: Longer side of the overlay PNG (larger inputs are drawn scaled down).
 MAX_OVERLAY_SIDE = 1600
 MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
@@ -69,82 +72,6 @@ def with_optimizer(model, overrides: dict | None):
     data["optimizer"].update(overrides)
     config = config_from_dict(data, "<optimizer override>")
     return dataclasses.replace(model, config=config)
-
-
-@dataclass(frozen=True, eq=False)
-class PreparedImage:
-    """A user's image, as given and at working scale.
-
-    - ``rgb`` ``(H, W, 3)`` uint8: the input, transparency flattened onto white (for drawing).
-    - ``grey`` ``(h, w)`` float32 in [0, 1], 0 = ink: what the detectors see, longer side
-      :data:`WORKING_SIDE`.
-    - ``sx``, ``sy``: working pixels per input pixel along x and y (equal up to rounding).
-    """
-
-    path: Path
-    rgb: np.ndarray
-    grey: np.ndarray
-    sx: float
-    sy: float
-
-    @property
-    def width(self) -> int:
-        return int(self.rgb.shape[1])
-
-    @property
-    def height(self) -> int:
-        return int(self.rgb.shape[0])
-
-    def to_input(self, xy: np.ndarray) -> np.ndarray:
-        """Working-scale points ``(K, 2)`` in input pixels (pixel centres map onto pixel centres)."""
-        xy = np.asarray(xy, np.float64).reshape(-1, 2)
-        return (xy + 0.5) / [self.sx, self.sy] - 0.5
-
-    def to_working(self, xy: np.ndarray) -> np.ndarray:
-        """Input-pixel points ``(K, 2)`` at working scale (the inverse of :meth:`to_input`)."""
-        xy = np.asarray(xy, np.float64).reshape(-1, 2)
-        return (xy + 0.5) * [self.sx, self.sy] - 0.5
-
-
-def prepare_image(path: str | os.PathLike, working_side: int = WORKING_SIDE) -> PreparedImage:
-    """Load any image PIL reads (PNG, JPEG, grey, RGB, RGBA, palette, 16-bit) and resize it so
-    that its longer side is ``working_side``.
-
-    The grey image is the luminance of the RGB one, as :func:`linknet.fileio.load_grey` gives
-    for training images; an input already at working size is used unresampled.
-
-    Raises:
-        LinknetError: the file is missing, empty, not an image, truncated, too large to decode,
-            or too small or thin to hold a linkage.
-    """
-    path = Path(path)
-    with warnings.catch_warnings():
-        # PIL warns of "decompression bombs" above 89 Mpx; fileio's own limit gives the one line
-        warnings.simplefilter("ignore", Image.DecompressionBombWarning)
-        rgb = load_rgb(path)
-    h, w = rgb.shape[:2]
-    if min(w, h) < MIN_INPUT_SIDE:
-        raise LinknetError(f"image is {w} x {h}: too small to hold a linkage (at least "
-                           f"{MIN_INPUT_SIDE} px a side)", path)
-    scale = working_side / max(w, h)
-    size = (max(1, round(w * scale)), max(1, round(h * scale)))
-    if min(size) < MIN_WORKING_SIDE:
-        raise LinknetError(f"image is {w} x {h}: at working scale ({size[0]} x {size[1]}) its shorter "
-                           f"side is under {MIN_WORKING_SIDE} px, too small to hold a linkage", path)
-    grey = Image.fromarray(rgb).convert("L")
-    if grey.size != size:
-        grey = grey.resize(size, Image.Resampling.LANCZOS)
-    return PreparedImage(path, rgb, np.asarray(grey, np.float32) / 255.0, size[0] / w, size[1] / h)
-
-
-def candidates_to_input(cands: Candidates, prep: PreparedImage) -> Candidates:
-    return Candidates(prep.to_input(cands.joints), cands.joint_confidence, cands.edges, cands.edge_confidence)
-
-
-def solution_to_input(solution: Solution, prep: PreparedImage) -> Solution:
-    lk = solution.linkage
-    return Solution(Linkage(prep.to_input(lk.joints), lk.edges, lk.ground), solution.candidate_joints,
-                    solution.feasible, solution.objectives)
 
 
 def overlay(rgb: np.ndarray, cands: Candidates, linkage: Linkage, max_side: int = MAX_OVERLAY_SIDE) -> np.ndarray:
@@ -205,16 +132,15 @@ def recognize_file(model, path: str | os.PathLike, out_dir: str | os.PathLike, s
         raise ValueError(f"max_solutions must be at least 1, got {max_solutions}")
     t0 = time.perf_counter()
     prep = prepare_image(path)
-    rec = recognize(model, prep.grey, seed=seed)
-    cands = candidates_to_input(rec.candidates, prep)
-    solutions = tuple(solution_to_input(s, prep) for s in rec.solutions)[:max_solutions]
+    rec = recognize_image(model, prep, seed=seed)
+    cands = rec.candidates
+    solutions = tuple(rec.solutions)[:max_solutions]
     if not solutions:
         raise LinknetError(f"no linkage found ({cands.num_joints} joint candidates and "
                            f"{len(cands.edges)} connections survived detection)", path)
     out_dir = Path(out_dir)
     name = name or Path(path).stem
-    data = recognition_json(str(path), prep.width, prep.height, cands, list(solutions),
-                            working_size=list(prep.grey.shape[::-1]))
+    data = rec.to_json(str(path), prep.width, prep.height, max_solutions)
     json_path = atomic_write_json(out_dir / f"{name}.json", data)
     png_path = save_image(out_dir / f"{name}.png", overlay(prep.rgb, cands, solutions[0].linkage))
     return RecognizedImage(json_path, png_path, data, prep, cands, solutions, time.perf_counter() - t0)

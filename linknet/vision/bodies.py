@@ -43,16 +43,7 @@ from tqdm import tqdm
 
 from linknet.candidates import Candidates
 from linknet.errors import LinknetError
-from linknet.evaluation.metrics import (
-    IGNORED,
-    average_precision,
-    match_edges,
-    match_joints,
-    MATCH_FRACTION,
-    match_radius,
-    mean_average_precision,
-    scoring_truth,
-)
+from linknet.evaluation.metrics import MATCH_FRACTION, average_precision, match_joints, match_radius, pair_truth, scoring_truth
 from linknet.registry import Registry
 from linknet.vision.geodesic import geodesic_features, segment_ink
 from linknet.vision.joints import fit_linear_svm
@@ -301,27 +292,15 @@ class BodyDetector:
 # --------------------------------------------------------------------------- training data
 
 
-def pair_truth(pairs: np.ndarray, joints: np.ndarray, joint_confidence: np.ndarray, label,
-               match_fraction: float = MATCH_FRACTION) -> tuple[np.ndarray, np.ndarray]:
-    """Which detected pairs are true connections, and which are scored at all.
-
-    A pair is true when both joints match true joints (within ``match_fraction`` of the image
-    diagonal, greedily by confidence, :func:`linknet.evaluation.metrics.match_joints`) that share a true edge.
-    Pairs touching a detection on an ``extra_points`` entry (a tracer point) are not scored.
-
-    Returns:
-        ``(is_true (P,), scored (P,))`` bool.
-    """
+def _training_truth(pairs: np.ndarray, joints: np.ndarray, joint_confidence: np.ndarray, label,
+                    match_fraction: float = MATCH_FRACTION) -> tuple[np.ndarray, np.ndarray]:
+    """The training labels of detected pairs: joints matched to the label's (within
+    ``match_fraction`` of the image diagonal, :func:`linknet.evaluation.metrics.match_joints`), then
+    :func:`linknet.evaluation.metrics.pair_truth` on every true edge. ``(is_true, scored)``."""
     truth = scoring_truth(label)
     radius = match_radius(label.width, label.height, match_fraction)
     match = match_joints(joints, joint_confidence, truth.linkage.joints, radius, truth.ignore_xy)
-    pairs = np.asarray(pairs, np.int64).reshape(-1, 2)
-    ends = match.pred_to_true[pairs]
-    true_edges = set(truth.linkage.edges)
-    is_true = np.array([a >= 0 and (int(a), int(b)) in true_edges
-                        for a, b in zip(ends.min(axis=1), ends.max(axis=1))], bool)
-    scored = ~np.any(ends == IGNORED, axis=1)
-    return is_true.reshape(-1), scored
+    return pair_truth(pairs, match.pred_to_true, truth.linkage.edges)
 
 
 def _feature_key(grey: np.ndarray, joints: np.ndarray, geodesic: dict) -> str:
@@ -416,7 +395,7 @@ def pair_samples(images: list[np.ndarray], labels: list, detections: list, geode
     for grey, label, (xy, conf) in items:
         time, distance, through = cached_geodesic_features(grey, xy, geodesic, cache)
         segment = segment_ink(grey, xy, **_ink_options(geodesic))
-        is_true, scored = pair_truth(all_pairs(len(xy)), xy, conf, label, match_fraction)
+        is_true, scored = _training_truth(all_pairs(len(xy)), xy, conf, label, match_fraction)
         for lst, v in zip((out.time, out.distance, out.through, out.segment, out.joints,
                            out.joint_confidence, out.is_true, out.scored),
                           (time, distance, through, segment, xy, conf, is_true, scored)):
@@ -446,10 +425,26 @@ def fit_body_detector(samples: PairSamples, method: str, svm_c: float = 1.0, bal
     if stats["true_pairs"] == 0 or stats["true_pairs"] == len(y):
         raise LinknetError(f"body training needs true and false connections among the detected pairs "
                            f"(got {stats['true_pairs']} true of {len(y)})", "bodies")
+    w, b, mean, std, svm_stats = fit_pair_svm(x, y, entry.quadratic, svm_c, balanced, iterations)
+    stats.update(svm_stats)
+    return BodyDetector(method, w, b, mean, std, dg_threshold, tg_threshold, geodesic), stats
+
+
+def fit_pair_svm(x: np.ndarray, y: np.ndarray, quadratic: bool = False, svm_c: float = 1.0, balanced: bool = True,
+                 iterations: int = 200) -> tuple[torch.Tensor, torch.Tensor, np.ndarray, np.ndarray, dict]:
+    """The body SVM on pair features ``x (N, F)``, labels ``y (N,)`` in {-1, +1}: standardised
+    features (then :func:`quadratic_map` where ``quadratic``), positives repeated to balance the
+    classes where ``balanced``, :func:`linknet.vision.joints.fit_linear_svm`.
+
+    Returns:
+        ``(w, b, mean (F,), std (F,), stats)``: the hyperplane in standardised (mapped) space,
+        the standardisation, and ``losses`` (and ``positive_weight`` where balanced).
+    """
+    stats: dict = {}
     mean, std = x.mean(axis=0), x.std(axis=0)
     std = np.where(std > 1e-12, std, 1.0)
     z = (x - mean) / std
-    if entry.quadratic:
+    if quadratic:
         z = quadratic_map(torch.from_numpy(z)).numpy()
     if balanced:
         repeat = max(int(round((y < 0).sum() / (y > 0).sum())), 1)
@@ -458,7 +453,7 @@ def fit_body_detector(samples: PairSamples, method: str, svm_c: float = 1.0, bal
         stats["positive_weight"] = repeat
     w, b, losses = fit_linear_svm(torch.from_numpy(z), torch.from_numpy(y), svm_c, iterations)
     stats["losses"] = losses
-    return BodyDetector(method, w, b, mean, std, dg_threshold, tg_threshold, geodesic), stats
+    return w, b, mean, std, stats
 
 
 def train_body_detector(images: list[np.ndarray], labels: list,
@@ -496,49 +491,3 @@ def train_body_detector(images: list[np.ndarray], labels: list,
     stats["train_ap"] = average_precision(detector.confidence(x), y > 0, int((y > 0).sum()))
     detector.training = dict(stats, detections=detections, fold=fold)
     return detector
-
-
-# --------------------------------------------------------------------------- evaluation
-
-
-def evaluate_bodies(detector: BodyDetector, images: list[np.ndarray], labels: list, detections: list,
-                    match_fraction: float = MATCH_FRACTION, cache: dict | None = None) -> dict:
-    """Body AP (section 6.3) over every pair of the given joint detections.
-
-    A pair is a true positive when its joints match true joints that share a true edge, each true
-    edge once (:func:`linknet.evaluation.metrics.match_edges`); the recall denominator is every true edge,
-    so true edges whose joints were not detected count as missed.
-
-    Returns:
-        ``{"ap": pooled AP, "ap_per_subset": {subset: AP}, "map": mean over subsets,
-        "true_edges": n, "pairs": n}``.
-    """
-    per_subset: dict[str, list] = {}
-    for grey, label, (xy, conf) in zip(images, labels, detections):
-        features = cached_geodesic_features(grey, xy, detector.geodesic, cache) if len(xy) > 1 else None
-        pairs, pconf = detector.score_pairs(grey, xy, conf, features)
-        truth = scoring_truth(label)
-        radius = match_radius(label.width, label.height, match_fraction)
-        match = match_joints(xy, conf, truth.linkage.joints, radius, truth.ignore_xy)
-        tp = match_edges(pairs, pconf, match.pred_to_true, truth.linkage.edges)
-        scored = ~np.any(match.pred_to_true[pairs] == IGNORED, axis=1) if len(pairs) else np.zeros(0, bool)
-        entry = per_subset.setdefault(label.subset or "all", [[], [], 0])
-        entry[0].append(pconf[scored])
-        entry[1].append(tp[scored])
-        entry[2] += len(truth.linkage.edges)
-    pooled = [np.concatenate(sum((e[0] for e in per_subset.values()), [])),
-              np.concatenate(sum((e[1] for e in per_subset.values()), [])),
-              sum(e[2] for e in per_subset.values())]
-    aps = {s: average_precision(np.concatenate(c), np.concatenate(t), n) for s, (c, t, n) in per_subset.items()}
-    return {"ap": average_precision(*pooled), "ap_per_subset": aps, "map": mean_average_precision(aps),
-            "true_edges": int(pooled[2]), "pairs": int(len(pooled[0]))}
-
-
-def body_training_options(config) -> dict:
-    """Keyword arguments of :func:`train_body_detector` from a :class:`~linknet.config.BodyConfig`."""
-    return {"method": config.method, "folds": config.folds, "svm_c": config.svm_c,
-            "svm_iterations": config.svm_iterations,
-            "balanced": config.balanced, "dg_threshold": config.dg_threshold,
-            "tg_threshold": config.tg_threshold,
-            "geodesic": {"scale": config.geodesic_scale, "intensity_floor": config.intensity_floor,
-                         "paper_white": config.paper_white}}

@@ -53,6 +53,10 @@ class JointMethod:
     label: str
     use_context: bool
 
+    def variant(self, foreground: bool) -> "JointVariant":
+        """This detector as a joint method of Table 1, with or without the foreground filter."""
+        return JointVariant(self.label + ("+FG" if foreground else ""), self.use_context, foreground)
+
 
 #: The joint detectors, by config name (``joints.method``).
 JOINT_METHODS: Registry[JointMethod] = Registry("joint detection method")
@@ -74,8 +78,7 @@ def joint_variants() -> tuple[JointVariant, ...]:
     """Table 1's joint methods in the order of Tables 3 and 6: each detector, then each with h1
     (``SVM``, ``CSVM``, ``SVM+FG``, ``CSVM+FG``). One detector with context classifiers serves
     them all: without them it is its root classifier, the plain SVM."""
-    return tuple(JointVariant(m.label + ("+FG" if fg else ""), m.use_context, fg)
-                 for fg in (False, True) for m in (JOINT_METHODS[n] for n in JOINT_METHODS))
+    return tuple(m.variant(fg) for fg in (False, True) for m in JOINT_METHODS.values())
 
 
 # The eight windows of Figure 3(b): the original and its five transforms.
