@@ -165,11 +165,19 @@ def candidates_from_pairs(xy, conf, pairs, pair_conf) -> Candidates:
     return filter_unused_joints(positive_connections(xy, conf, pairs, pair_conf))
 
 
+def vision_stages(stages: Stages, grey: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """g1, h1 and g2 on one grey working-scale image: the joint detections ``(K, 2)``, ``(K,)``
+    and every pair of them with its score ``(P, 2)``, ``(P,)``."""
+    xy, conf = stages.detect(grey)
+    xy = np.asarray(xy, np.float64).reshape(-1, 2)
+    conf = np.asarray(conf, np.float64).reshape(-1)
+    pairs, pconf = stages.score_pairs(grey, xy, conf)
+    return xy, conf, np.asarray(pairs, np.int64).reshape(-1, 2), np.asarray(pconf, np.float64).reshape(-1)
+
+
 def candidates(model: Model, grey: np.ndarray) -> Candidates:
     """g1, h1, g2, h2 on one grey working-scale image."""
-    stages = model_stages(model)
-    xy, conf = stages.detect(grey)
-    return candidates_from_pairs(xy, conf, *stages.score_pairs(grey, xy, conf))
+    return candidates_from_pairs(*vision_stages(model_stages(model), grey))
 
 
 def optimize_candidates(cands: Candidates, config: Config, seed: int = 0):
@@ -249,16 +257,12 @@ def recognize(stages: Model | Stages, grey: np.ndarray, seed: int = 0) -> Recogn
     if isinstance(stages, Model):
         stages = model_stages(stages)
     t0 = time.perf_counter()
-    xy, conf = stages.detect(grey)
-    xy = np.asarray(xy, np.float64).reshape(-1, 2)
-    conf = np.asarray(conf, np.float64).reshape(-1)
-    pairs, pconf = stages.score_pairs(grey, xy, conf)
+    xy, conf, pairs, pconf = vision_stages(stages, grey)
     cands = candidates_from_pairs(xy, conf, pairs, pconf)
     t1 = time.perf_counter()
     result = stages.optimize(cands, seed)
     t2 = time.perf_counter()
-    return Recognition(xy, conf, np.asarray(pairs, np.int64).reshape(-1, 2), np.asarray(pconf, np.float64).reshape(-1),
-                       cands, result, (int(grey.shape[1]), int(grey.shape[0])),
+    return Recognition(xy, conf, pairs, pconf, cands, result, (int(grey.shape[1]), int(grey.shape[0])),
                        {"detection": t1 - t0, "optimization": t2 - t1})
 
 

@@ -64,10 +64,10 @@ def label_as_vision(monkeypatch, figure):
     edges = sorted(set(lk.edges) | set(false))
     cands = Candidates(joints, np.r_[np.ones(n), 0.4, 0.3], edges, [false.get(e, 1.0) for e in edges])
 
-    def fake(model, grey):
+    def fake(stages, grey):
         assert grey.shape == (600, 800)  # every input reaches the detectors at working scale
-        return cands
-    monkeypatch.setattr("linknet.pipeline.candidates", fake)
+        return cands.joints, cands.joint_confidence, cands.edges, cands.edge_confidence
+    monkeypatch.setattr("linknet.pipeline.vision_stages", fake)
     return lk
 
 
