@@ -1,10 +1,20 @@
+import importlib.util
+from dataclasses import dataclass, replace
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
+from PIL import Image
 
+from linknet.candidates import Candidates
 from linknet.config import load_config
+from linknet.data.datasets import generate_split
+from linknet.data.labels import load_dataset, write_label
 from linknet.errors import LinknetError
-from linknet.pipeline import CHECKPOINT_VERSION, Model, load_model, save_model
+from linknet.fileio import load_grey, read_json
+from linknet.interface.cli import main as cli_main
+from linknet.pipeline import CHECKPOINT_VERSION, Model, load_model, save_model, train
 from linknet.vision.bodies import BodyDetector
 from linknet.vision.joints import build_joint_detector
 
@@ -57,3 +67,88 @@ def test_fold_detectors_train_on_the_images_as_they_are():
     folds = fold_config(config)
     assert folds.joints.scales == (1.0,) and folds.joints.nms_radius == 15.0 and folds.joints.method == "csvm"
     assert folds.bodies == config.bodies and config.joints.scales == (0.8, 1.0, 1.25)
+
+
+# --------------------------------------------------------------------------- one wiring for all
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def tiny_model(tmp_path_factory):
+    """A model trained in seconds on four generated figures (good enough to find something)."""
+    folder = tmp_path_factory.mktemp("tiny")
+    data = generate_split("textbook", folder / "data", load_config(), count=4, seed=3)
+    samples = load_dataset(data)
+    config = load_config(overrides={"joints.epochs": 10, "joints.negatives_per_image": 20,
+                                    "joints.hard_negative_rounds": 0, "bodies.folds": 2,
+                                    "optimizer.runs": 1, "optimizer.generations": 4,
+                                    "optimizer.population_factor": 20})
+    model = train([load_grey(s.image_path) for s in samples], [s.label for s in samples], config)
+    return save_model(model, folder / "tiny.pt"), samples
+
+
+def _resized_dataset(samples, root: Path, sizes) -> Path:
+    """SPEC dataset of the figures as copies of other sizes (labels in the copies' pixels)."""
+    for k, (sample, (w, h)) in enumerate(zip(samples, sizes)):
+        label = sample.label
+        sx, sy = w / label.width, h / label.height
+        name = f"{k}_{w}x{h}"
+        (root / "images").mkdir(parents=True, exist_ok=True)
+        Image.open(sample.image_path).resize((w, h), Image.Resampling.LANCZOS).save(root / "images" / f"{name}.png")
+        pixel_centres = np.array([[sx, 0, 0.5 * sx - 0.5], [0, sy, 0.5 * sy - 0.5]])
+        write_label(root / "labels" / f"{name}.json", replace(
+            label, image=f"images/{name}.png", width=w, height=h, linkage=label.linkage.transformed(pixel_centres),
+            extra_points=np.asarray(label.extra_points, float).reshape(-1, 2) * [sx, sy]))
+    return root
+
+
+def test_evaluation_predictions_are_what_recognize_writes(tiny_model, tmp_path, monkeypatch):
+    """``evaluate.py --data`` and ``linknet recognize`` run the same wiring: the same JSON for the
+    same image, model and seed, also on images not at working size (the coordinate mapping)."""
+    checkpoint, samples = tiny_model
+    data = _resized_dataset(samples[:3], tmp_path / "data", [(1000, 750), (640, 480), (800, 600)])
+    spec = importlib.util.spec_from_file_location("evaluate_script", ROOT / "evaluate.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    out = tmp_path / "eval"
+    assert script.main(["--data", str(data), "--out", str(out), "--checkpoint", str(checkpoint),
+                        "--seed", "0", "--no-progress"]) == 0
+    monkeypatch.chdir(data)  # recognize names the image as given: the label's relative path
+    for index, sample in enumerate(load_dataset(data)):
+        predicted = read_json(out / "predictions" / f"{sample.name}.json")
+        assert predicted.pop("runs") and predicted["width"] == sample.label.width
+        assert cli_main(["recognize", sample.label.image, "--checkpoint", str(checkpoint), "--out",
+                         str(tmp_path / "rec"), "--seed", str(index)]) == 0
+        assert read_json(tmp_path / "rec" / f"{sample.name}.json") == predicted, sample.name
+
+
+def test_recognition_maps_pixel_centres_onto_pixel_centres():
+    from linknet.candidates import Solution
+    from linknet.mechanics.linkage import Linkage
+    from linknet.pipeline import Recognition
+
+    @dataclass(frozen=True)
+    class Run:
+        seed: int
+        solutions: tuple
+
+    @dataclass(frozen=True)
+    class Result:
+        solutions: tuple
+        runs: tuple
+
+    sol = Solution(Linkage([[0.0, 0.0], [3.5, 1.5]], [(0, 1)]), (0, 1))
+    cands = Candidates(np.array([[0.0, 0.0], [3.5, 1.5]]), np.ones(2), [(0, 1)], [1.0])
+    rec = Recognition(cands.joints, cands.joint_confidence, np.array([[0, 1]]), np.ones(1), cands,
+                      Result((sol,), (Run(0, (sol,)),)), (4, 2), {})
+    half = rec.to_input((0.5, 0.5))
+    expected = [[0.5, 0.5], [7.5, 3.5]]
+    for xy in (half.joints, half.candidates.joints, half.solutions[0].linkage.joints,
+               half.result.runs[0].solutions[0].linkage.joints):
+        np.testing.assert_allclose(xy, expected)
+    same = rec.to_input((1.0, 1.0))
+    np.testing.assert_array_equal(same.solutions[0].linkage.joints, sol.linkage.joints)
+    data = half.to_json("x.png", 8, 4, runs=True)
+    assert data["working_size"] == [4, 2] and data["runs"][0]["solutions"][0]["joints"] == expected
