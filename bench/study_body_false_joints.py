@@ -19,8 +19,10 @@ per subset and their mean. Variants (``svm4`` or ``svm7``, then a suffix):
   joint lies within 1.5 match radii of its other joint, scores higher (one bar, one pair);
 * ``-drop-1`` / ``-drop0``: detections of confidence below -1 / 0 take part in no pair.
 """
+import argparse
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import torch
@@ -28,78 +30,79 @@ import torch
 from linknet.config import load_config
 from linknet.data.datasets import cached_split, split_subsets
 from linknet.data.labels import load_dataset
-from linknet.evaluation.metrics import (
-    IGNORED,
-    average_precision,
-    match_edges,
-    match_joints,
-    match_radius,
-    scoring_truth,
-)
+from linknet.evaluation.metrics import IGNORED, average_precision, match_joints, match_radius, pair_truth, scoring_truth
 from linknet.fileio import load_grey
 from linknet.pipeline import detect_joints, fold_config, train_joints
-from linknet.vision.bodies import all_pairs, pair_features, pair_samples, quadratic_map, stacked_joint_detections
-from linknet.vision.joints import fit_linear_svm, fit_logistic
+from linknet.vision.bodies import (
+    all_pairs,
+    fit_pair_svm,
+    pair_features,
+    pair_samples,
+    quadratic_map,
+    stacked_joint_detections,
+)
+from linknet.vision.joints import fit_logistic
 
-split, cache = sys.argv[1], Path(sys.argv[2])
-variants = sys.argv[3].split(",") if len(sys.argv) > 3 else [
-    "svm4", "svm4-truejoints", "svm4-factored", "svm4-pairnms", "svm7", "svm7-truejoints", "svm7-factored",
-    "svm7-pairnms", "svm7-drop-1", "svm7-drop0"]
-cfg = load_config(f"configs/{split}.yaml")
-samples = load_dataset(cached_split(split, cfg))
-train_subsets, _ = split_subsets(split)
-pick = [s for s in samples if s.label.subset in train_subsets]
-images = [load_grey(s.image_path) for s in pick]
-labels = [s.label for s in pick]
-if cache.is_file():
-    detections = torch.load(cache, weights_only=False)
-else:
-    folds = fold_config(cfg)
-    detections, _ = stacked_joint_detections(images, labels, lambda ims, lbs: train_joints(ims, lbs, folds),
-                                             lambda det, grey: detect_joints(det, grey, cfg), 5, cfg.train.seed, True)
-    torch.save(detections, cache)
-geodesic = {"scale": cfg.bodies.geodesic_scale, "intensity_floor": cfg.bodies.intensity_floor,
-            "paper_white": cfg.bodies.paper_white}
-data = pair_samples(images, labels, detections, geodesic, progress=True)
-subset = np.array([lb.subset for lb in labels])
-truths = [scoring_truth(lb) for lb in labels]
-matched = [match_joints(xy, c, t.linkage.joints, match_radius(lb.width, lb.height), t.ignore_xy).pred_to_true
-           for (xy, c), t, lb in zip(detections, truths, labels)]
-pairs = [all_pairs(len(c)) for _, c in detections]
+VARIANTS = ("svm4", "svm4-truejoints", "svm4-factored", "svm4-pairnms", "svm7", "svm7-truejoints", "svm7-factored",
+            "svm7-pairnms", "svm7-drop-1", "svm7-drop0")
 # Feature columns of a pair that do not come from its own joints' confidences.
 CONDITIONAL = {"svm4": [0, 1], "svm7": [0, 1, 4, 5, 6]}
 
 
-def features(n: int, method: str) -> np.ndarray:
-    return pair_features(data.time[n], data.distance[n], data.joint_confidence[n], method,
-                         data.through[n], data.segment[n])
+
+
+def load_study(split: str, cache: Path) -> SimpleNamespace:
+    """The training images' out-of-fold detections (cached in ``cache``), their pair samples and
+    their matches to the labelled joints."""
+    cfg = load_config(f"configs/{split}.yaml")
+    samples = load_dataset(cached_split(split, cfg))
+    train_subsets, _ = split_subsets(split)
+    pick = [s for s in samples if s.label.subset in train_subsets]
+    images = [load_grey(s.image_path) for s in pick]
+    labels = [s.label for s in pick]
+    if cache.is_file():
+        detections = torch.load(cache, weights_only=False)
+    else:
+        folds = fold_config(cfg)
+        detections, _ = stacked_joint_detections(images, labels, lambda ims, lbs: train_joints(ims, lbs, folds),
+                                                 lambda det, grey: detect_joints(det, grey, cfg), 5, cfg.train.seed, True)
+        torch.save(detections, cache)
+    geodesic = {"scale": cfg.bodies.geodesic_scale, "intensity_floor": cfg.bodies.intensity_floor,
+                "paper_white": cfg.bodies.paper_white}
+    data = pair_samples(images, labels, detections, geodesic, progress=True)
+    subset = np.array([lb.subset for lb in labels])
+    truths = [scoring_truth(lb) for lb in labels]
+    matched = [match_joints(xy, c, t.linkage.joints, match_radius(lb.width, lb.height), t.ignore_xy).pred_to_true
+               for (xy, c), t, lb in zip(detections, truths, labels)]
+    pairs = [all_pairs(len(c)) for _, c in detections]
+    return SimpleNamespace(data=data, subset=subset, truths=truths, matched=matched, pairs=pairs, labels=labels,
+                           detections=detections)
+
+
+def features(st, n: int, method: str) -> np.ndarray:
+    return pair_features(st.data.time[n], st.data.distance[n], st.data.joint_confidence[n], method,
+                         st.data.through[n], st.data.segment[n])
 
 
 def fit(x: np.ndarray, y: np.ndarray, quadratic: bool):
-    """The body SVM of linknet.vision.bodies.fit_body_detector (balanced, standardised, C = 1)."""
-    mean, std = x.mean(0), x.std(0)
-    std = np.where(std > 1e-12, std, 1.0)
+    """The body SVM of linknet.vision.bodies (balanced, standardised, C = 1): a scoring function."""
+    w, b, mean, std, _ = fit_pair_svm(x, y, quadratic)
 
     def design(v):
         z = torch.from_numpy((v - mean) / std)
         return quadratic_map(z) if quadratic else z
 
-    z, t = design(x), torch.from_numpy(y)
-    repeat = max(int(round((y < 0).sum() / max((y > 0).sum(), 1))), 1)
-    z = torch.cat([z] + [z[t > 0]] * (repeat - 1))
-    t = torch.cat([t] + [t[t > 0]] * (repeat - 1))
-    w, b, _ = fit_linear_svm(z, t, 1.0, 200)
     return lambda v: (design(v) @ w + b).numpy()
 
 
-def both_true(n: int) -> np.ndarray:
-    p = pairs[n]
-    return (matched[n][p[:, 0]] >= 0) & (matched[n][p[:, 1]] >= 0) if len(p) else np.zeros(0, bool)
+def both_true(st, n: int) -> np.ndarray:
+    p = st.pairs[n]
+    return (st.matched[n][p[:, 0]] >= 0) & (st.matched[n][p[:, 1]] >= 0) if len(p) else np.zeros(0, bool)
 
 
-def pair_nms(n: int, score: np.ndarray, reach: float = 1.5) -> np.ndarray:
-    xy, p, k = data.joints[n], pairs[n], len(data.joints[n])
-    radius = reach * match_radius(labels[n].width, labels[n].height)
+def pair_nms(st, n: int, score: np.ndarray, reach: float = 1.5) -> np.ndarray:
+    xy, p, k = st.data.joints[n], st.pairs[n], len(st.data.joints[n])
+    radius = reach * match_radius(st.labels[n].width, st.labels[n].height)
     table = np.full((k, k), -np.inf)
     table[p[:, 0], p[:, 1]] = table[p[:, 1], p[:, 0]] = score
     near = (np.linalg.norm(xy[:, None] - xy[None], axis=2) < radius) & ~np.eye(k, dtype=bool)
@@ -111,71 +114,85 @@ def pair_nms(n: int, score: np.ndarray, reach: float = 1.5) -> np.ndarray:
     return out
 
 
-def scorer(variant: str, train: np.ndarray):
+def scorer(st, variant: str, train: np.ndarray):
     method, _, option = variant.partition("-")
     quadratic = method == "svm7"
     floor = {"drop-1": -1.0, "drop0": 0.0}.get(option, -np.inf)
     xs, ys, bs = [], [], []
     for n in train:
-        conf, p = data.joint_confidence[n], pairs[n]
-        keep = data.scored[n] & (np.minimum(conf[p[:, 0]], conf[p[:, 1]]) >= floor if len(p) else True)
-        xs.append(features(n, method)[keep]), ys.append(np.where(data.is_true[n][keep], 1.0, -1.0))
-        bs.append(both_true(n)[keep])
+        conf, p = st.data.joint_confidence[n], st.pairs[n]
+        keep = st.data.scored[n] & (np.minimum(conf[p[:, 0]], conf[p[:, 1]]) >= floor if len(p) else True)
+        xs.append(features(st, n, method)[keep]), ys.append(np.where(st.data.is_true[n][keep], 1.0, -1.0))
+        bs.append(both_true(st, n)[keep])
     x, y, b = np.concatenate(xs), np.concatenate(ys), np.concatenate(bs)
     if option != "factored":
         svm = fit(x, y, quadratic)
-        return lambda n: svm(features(n, method))
+        return lambda n: svm(features(st, n, method))
     cols = CONDITIONAL[method]
     svm = fit(x[b][:, cols], y[b], quadratic)
     pa, pb = fit_logistic(torch.from_numpy(svm(x[b][:, cols]))[:, None].float(), torch.from_numpy(y[b] > 0).float())
-    conf = np.concatenate([data.joint_confidence[n] for n in train])
-    truth = np.concatenate([matched[n] for n in train])
+    conf = np.concatenate([st.data.joint_confidence[n] for n in train])
+    truth = np.concatenate([st.matched[n] for n in train])
     ja, jb = fit_logistic(torch.from_numpy(conf[truth != IGNORED])[:, None].float(),
                           torch.from_numpy(truth[truth != IGNORED] >= 0).float())
     log_sigmoid = torch.nn.functional.logsigmoid
 
     def score(n):
-        p = pairs[n]
-        connected = log_sigmoid(torch.from_numpy(svm(features(n, method)[:, cols])).float() * pa[0] + pb)
-        joint = log_sigmoid(torch.from_numpy(data.joint_confidence[n]).float() * ja[0] + jb)
+        p = st.pairs[n]
+        connected = log_sigmoid(torch.from_numpy(svm(features(st, n, method)[:, cols])).float() * pa[0] + pb)
+        joint = log_sigmoid(torch.from_numpy(st.data.joint_confidence[n]).float() * ja[0] + jb)
         return (connected + joint[p[:, 0]] + joint[p[:, 1]]).numpy()
     return score
 
 
-def body_ap(variant: str, train: np.ndarray, test: np.ndarray) -> float:
-    score = scorer(variant, train)
+def body_ap(st, variant: str, train: np.ndarray, test: np.ndarray) -> float:
+    score = scorer(st, variant, train)
     option = variant.partition("-")[2]
     floor = {"drop-1": -1.0, "drop0": 0.0}.get(option, -np.inf)
     confs, tps, num_true = [], [], 0
     for n in test:
-        p, conf = pairs[n], data.joint_confidence[n]
-        num_true += len(truths[n].linkage.edges)
+        p, conf = st.pairs[n], st.data.joint_confidence[n]
+        num_true += len(st.truths[n].linkage.edges)
         if not len(p):
             continue
         s = score(n)
         if option == "pairnms":
-            s = pair_nms(n, s)
-        keep = (matched[n][p] != IGNORED).all(axis=1) & (np.minimum(conf[p[:, 0]], conf[p[:, 1]]) >= floor)
+            s = pair_nms(st, n, s)
+        _, scored = pair_truth(p, st.matched[n], st.truths[n].linkage.edges)  # not on extra points
+        keep = scored & (np.minimum(conf[p[:, 0]], conf[p[:, 1]]) >= floor)
         if option == "truejoints":
-            keep &= both_true(n)
-        tp = match_edges(p[keep], s[keep], matched[n], truths[n].linkage.edges)
+            keep &= both_true(st, n)
+        tp, _ = pair_truth(p[keep], st.matched[n], st.truths[n].linkage.edges, confidence=s[keep])
         confs.append(s[keep]), tps.append(tp)
     return average_precision(np.concatenate(confs), np.concatenate(tps), num_true)
 
 
-held_out = list(dict.fromkeys(subset))
-joint_aps = []
-for held in held_out:
-    confs, tps, num_true = [], [], 0
-    for n in np.nonzero(subset == held)[0]:
-        xy, conf = detections[n]
-        m = match_joints(xy, conf, truths[n].linkage.joints, match_radius(labels[n].width, labels[n].height),
-                         truths[n].ignore_xy)
-        confs.append(np.asarray(conf)[m.scored]), tps.append(m.is_tp[m.scored])
-        num_true += m.num_true
-    joint_aps.append(average_precision(np.concatenate(confs), np.concatenate(tps), num_true))
-print(f"{split} subsets {held_out}")
-print(f"{split} out-of-fold CSVM+FG joint AP {np.round(joint_aps, 2).tolist()}, mean {np.mean(joint_aps):.3f}")
-for variant in variants:
-    aps = [body_ap(variant, np.nonzero(subset != h)[0], np.nonzero(subset == h)[0]) for h in held_out]
-    print(f"{split} {variant}: body AP {np.round(aps, 2).tolist()}, mean {np.mean(aps):.3f}", flush=True)
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    p.add_argument("split", choices=["textbook", "sketch"])
+    p.add_argument("cache", type=Path, help="file of the out-of-fold detections (made once)")
+    p.add_argument("variants", nargs="?", default=",".join(VARIANTS), help="comma-separated")
+    args = p.parse_args(argv)
+    split, variants = args.split, args.variants.split(",")
+    st = load_study(split, args.cache)
+    held_out = list(dict.fromkeys(st.subset))
+    joint_aps = []
+    for held in held_out:
+        confs, tps, num_true = [], [], 0
+        for n in np.nonzero(st.subset == held)[0]:
+            xy, conf = st.detections[n]
+            m = match_joints(xy, conf, st.truths[n].linkage.joints, match_radius(st.labels[n].width, st.labels[n].height),
+                             st.truths[n].ignore_xy)
+            confs.append(np.asarray(conf)[m.scored]), tps.append(m.is_tp[m.scored])
+            num_true += m.num_true
+        joint_aps.append(average_precision(np.concatenate(confs), np.concatenate(tps), num_true))
+    print(f"{split} subsets {held_out}")
+    print(f"{split} out-of-fold CSVM+FG joint AP {np.round(joint_aps, 2).tolist()}, mean {np.mean(joint_aps):.3f}")
+    for variant in variants:
+        aps = [body_ap(st, variant, np.nonzero(st.subset != h)[0], np.nonzero(st.subset == h)[0]) for h in held_out]
+        print(f"{split} {variant}: body AP {np.round(aps, 2).tolist()}, mean {np.mean(aps):.3f}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
