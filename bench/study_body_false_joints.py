@@ -34,6 +34,7 @@ from linknet.evaluation.metrics import IGNORED, average_precision, match_joints,
 from linknet.fileio import load_grey
 from linknet.pipeline import detect_joints, fold_config, train_joints
 from linknet.vision.bodies import (
+    BODY_METHODS,
     all_pairs,
     fit_pair_svm,
     pair_features,
@@ -116,7 +117,7 @@ def pair_nms(st, n: int, score: np.ndarray, reach: float = 1.5) -> np.ndarray:
 
 def scorer(st, variant: str, train: np.ndarray):
     method, _, option = variant.partition("-")
-    quadratic = method == "svm7"
+    quadratic = BODY_METHODS[method].quadratic
     floor = {"drop-1": -1.0, "drop0": 0.0}.get(option, -np.inf)
     xs, ys, bs = [], [], []
     for n in train:

@@ -344,7 +344,8 @@ def train_subset_detectors(images: list[np.ndarray], labels: list, config: Confi
     out-of-fold detections of each foreground-filtered joint method are shared by every body
     method of :data:`~linknet.vision.bodies.BODY_METHODS`.
     """
-    cfg = replace(config, joints=replace(config.joints, method="csvm"))
+    context = next(name for name, m in JOINT_METHODS.items() if m.use_context)
+    cfg = replace(config, joints=replace(config.joints, method=context))
     joints = train_joints(images, labels, cfg, seed=seed)
     folds = fold_config(cfg)
     fold_detectors: dict = {}

@@ -16,6 +16,7 @@ from linknet.candidates import read_recognition
 from linknet.evaluation.metrics import average_precision, pr_curve
 from linknet.evaluation.protocol import BODY_JOINT_LABELS, BODY_LABELS, CONDITIONS, JOINT_LABELS, TOP_N, _pool
 from linknet.fileio import atomic_write_bytes, load_rgb
+from linknet.vision.joints import joint_variants
 from linknet.viz import draw_candidates, draw_linkage, side_by_side
 
 # The paper's published numbers (Eicholtz & Kara, Tables 3, 4, 6, 7; mAP rows and per subset).
@@ -37,6 +38,8 @@ PAPER_BODY_AP = {
                "mAP": (0.51, 0.53, 0.22, 0.28, 0.13, 0.18, 0.22, 0.28)},
 }
 BODY_COLUMNS = tuple(f"{jm} {bm}" for bm in BODY_LABELS for jm in BODY_JOINT_LABELS)
+#: Which joint methods re-score with context classifiers (their body curves are dashed).
+USES_CONTEXT = {v.label: v.use_context for v in joint_variants()}
 PAPER_BODY_COLUMNS = BODY_COLUMNS[:8]  # the paper's four methods
 #: Figures 17 and 20 are bar charts; the paper's text states these of their values.
 PAPER_OPTIMIZATION = {
@@ -216,7 +219,8 @@ def pr_chart(curves: dict[str, tuple[np.ndarray, np.ndarray, float | None]], tit
     methods = list(dict.fromkeys(name.split(" ", 1)[-1] for name in curves))
     colours = plt.get_cmap("tab10").colors
     for name, (p, r, ap) in curves.items():
-        style = "--" if name.startswith("CSVM") and " " in name else "-"
+        joints = name.split(" ", 1)[0]
+        style = "--" if " " in name and USES_CONTEXT.get(joints) else "-"
         colour = colours[methods.index(name.split(" ", 1)[-1]) % len(colours)]
         ax.plot(r, p, style, color=colour, label=f"{name} (AP {_fmt(ap)})")
     ax.set_xlim(0, 1.0)
