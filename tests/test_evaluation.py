@@ -191,11 +191,16 @@ def test_optimization_summary_per_subset_and_solved_only():
     recs = [("a", {"solvable": True, "solved": True, "run_ranks": [1, 3, None, None, None], "steps": 0,
                    "user_effort_ratio": 0.0}),
             ("b", {"solvable": False, "solved": False, "run_ranks": [None] * 5, "steps": 7,
-                   "user_effort_ratio": 1.0})]
-    s = optimization_summary(recs)
+                   "user_effort_ratio": 1.0}),
+            ("b", {"solvable": True, "solved": False, "run_ranks": [None] * 5, "steps": 2,
+                   "user_effort_ratio": 0.5})]
+    s = optimization_summary(recs[:2])
     assert s["solvable"] == 0.5 and s["solved"] == 0.5
     assert s["top1"] == pytest.approx(1 / 10) and s["top5"] == pytest.approx(2 / 10)
     assert s["top1_solved"] == pytest.approx(1 / 5) and s["top5_solved"] == pytest.approx(2 / 5)
+    # among solvable images: a solvable image the search missed counts against top-N
+    s3 = optimization_summary(recs)
+    assert s3["top1_solvable"] == pytest.approx(1 / 10) and s3["top1_solved"] == pytest.approx(1 / 5)
     assert s["user_effort_ratio"] == 0.5 and s["user_effort_ratio_std"] == 0.5
     assert s["per_subset"]["a"]["top5"] == pytest.approx(0.4)
     assert s["per_subset"]["b"]["top1_solved"] is None

@@ -209,8 +209,10 @@ def optimization_summary(per_image: list[tuple[str, dict]], top_n: Iterable[int]
     """Figure 17/20 metrics, pooled over the images (and per subset, and their mean).
 
     ``solvable``, ``solved``: fractions of images. ``topN``: fraction of runs (of all images)
-    whose ordered solutions hold the true mechanism among the first N; ``topN_solved``: the same
-    over the runs of solved images. ``user_effort_ratio``: mean over images (``_std`` beside it).
+    whose ordered solutions hold the true mechanism among the first N; ``topN_solvable`` and
+    ``topN_solved``: the same over the runs of solvable images (every true joint and edge among
+    the candidates) and of solved images (the truth in some run's final front).
+    ``user_effort_ratio``: mean over images (``_std`` beside it).
     """
     def summary(recs: list[dict]) -> dict:
         out: dict = {"images": len(recs)}
@@ -218,11 +220,12 @@ def optimization_summary(per_image: list[tuple[str, dict]], top_n: Iterable[int]
             return out
         out["solvable"] = _mean(r["solvable"] for r in recs)
         out["solved"] = _mean(r["solved"] for r in recs)
-        runs = [(r["solved"], rank) for r in recs for rank in r["run_ranks"]]
+        runs = [(r["solvable"], r["solved"], rank) for r in recs for rank in r["run_ranks"]]
         for n in top_n:
-            hit = [rank is not None and rank <= n for _, rank in runs]
+            hit = [rank is not None and rank <= n for _, _, rank in runs]
             out[f"top{n}"] = _mean(hit)
-            out[f"top{n}_solved"] = _mean(h for (s, _), h in zip(runs, hit) if s)
+            out[f"top{n}_solvable"] = _mean(h for (s, _, _), h in zip(runs, hit) if s)
+            out[f"top{n}_solved"] = _mean(h for (_, s, _), h in zip(runs, hit) if s)
         uer = [r["user_effort_ratio"] for r in recs]
         out["user_effort_ratio"] = _mean(uer)
         out["user_effort_ratio_std"] = float(np.std(uer))
@@ -383,6 +386,7 @@ def dataset_results(records: list[dict], radius_fraction: float) -> dict:
         "joint_ap": joints["ap"], "body_ap": bodies["ap"],
         "solvable": opt.get("solvable"), "solved": opt.get("solved"),
         "top1": opt.get("top1"), "top5": opt.get("top5"),
+        "top1_solvable": opt.get("top1_solvable"), "top5_solvable": opt.get("top5_solvable"),
         "top1_solved": opt.get("top1_solved"), "top5_solved": opt.get("top5_solved"),
         "user_effort_ratio": opt.get("user_effort_ratio"),
         "images": len(records),

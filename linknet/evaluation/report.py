@@ -56,7 +56,7 @@ PAPER_OPTIMIZATION = {
         1: {"user_effort_ratio": "0.27-0.28"}, 2: {"user_effort_ratio": "0.27-0.28"},
     },
 }
-OPT_COLUMNS = ("solvable", "solved") + tuple(f"top{n}" for n in TOP_N) + tuple(
+OPT_COLUMNS = ("solvable", "solved") + tuple(f"top{n}" for n in TOP_N) + ("top1_solvable",) + tuple(
     f"top{n}_solved" for n in TOP_N) + ("user_effort_ratio",)
 
 
@@ -150,7 +150,8 @@ def dataset_markdown(results: dict, title: str) -> str:
     lines = [f"# linknet evaluation: {title}", "", f"{results['images']} images. " + _radius_line(results), "",
              "No training: the given model recognizes every image. Fractions pooled over the images.", ""]
     rows = [[k, _fmt(results.get(k))] for k in ("joint_ap", "body_ap", "solvable", "solved", "top1", "top5",
-                                                 "top1_solved", "top5_solved", "user_effort_ratio")]
+                                                 "top1_solvable", "top1_solved", "top5_solved",
+                                                 "user_effort_ratio")]
     lines += _table(["metric", "value"], rows) + [""]
     lines += ["Per image:", ""]
     rows = []
