@@ -1,7 +1,11 @@
 """Atomic file writes and image loading, shared by every stage that touches the disk.
 
 Results and checkpoints are written to a temporary file in the destination folder and renamed
-into place, so a killed run never leaves half a file behind. Images of any mode PIL reads (grey,
+into place, so a killed run never leaves half a file behind. A place that cannot be written (a
+folder under a file, a read-only disk, a path that is a folder) is a one-line
+:class:`~linknet.errors.LinknetError` naming the path, from :func:`ensure_dir` and the atomic
+writers alike; :func:`check_outputs` refuses, before any work, outputs that would overwrite an
+input or each other. Images of any mode PIL reads (grey,
 RGB, RGBA, palette, 16-bit) are loaded as one grey float array in [0, 1] (0 is ink, 1 is paper).
 """
 
@@ -12,7 +16,7 @@ import json
 import os
 import tempfile
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterable
 
 import numpy as np
 from PIL import Image, UnidentifiedImageError
@@ -23,11 +27,84 @@ from linknet.errors import LinknetError
 MAX_IMAGE_PIXELS = 100_000_000
 
 
-def atomic_write(path: str | os.PathLike, write: Callable[[io.BufferedWriter], None]) -> Path:
-    """Write a file through ``write(fileobj)`` into a temp file, then rename it into ``path``."""
+def _reason(e: OSError) -> str:
+    return e.strerror or type(e).__name__
+
+
+def ensure_dir(path: str | os.PathLike) -> Path:
+    """Create the folder ``path`` (and its parents) unless it exists; one line where it cannot be.
+
+    Raises:
+        LinknetError: ``path`` is a file, lies under a file, or cannot be created or written.
+    """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    if path.exists() and not path.is_dir():
+        raise LinknetError("exists and is not a folder", path)
+    blocker = next((a for a in path.parents if a.exists() and not a.is_dir()), None)
+    if blocker is not None:
+        raise LinknetError(f"cannot create this folder: {blocker} is a file", path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise LinknetError(f"cannot create this folder ({_reason(e)})", path) from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise LinknetError("folder is not writable", path)
+    return path
+
+
+def _identity(path: str | os.PathLike):
+    """What makes two spellings the same file: the inode where it exists, else the resolved path."""
+    p = Path(path)
+    try:
+        st = p.stat()
+        return ("file", st.st_dev, st.st_ino)
+    except OSError:
+        return ("path", str(p.resolve()))
+
+
+def check_outputs(outputs: Iterable[tuple[str | os.PathLike, Any]], inputs: Iterable[str | os.PathLike]) -> None:
+    """Refuse, before any work, outputs that would overwrite an input or each other.
+
+    Args:
+        outputs: ``(output path, the input it is written for or None)`` pairs.
+        inputs: every file the command reads. The same file under another spelling (a relative
+            path, ``..``, a symlink, a hard link) counts as the same.
+
+    Raises:
+        LinknetError: naming the output and the input (or the other output) it collides with.
+    """
+    given = {}
+    for p in inputs:
+        given.setdefault(_identity(p), p)
+    written: dict = {}
+    for out, source in outputs:
+        key = _identity(out)
+        if key in given:
+            raise LinknetError(f"the output {out} would overwrite this input (choose another output "
+                               "folder or name)", given[key])
+        if key in written:
+            other = written[key]
+            whose = f"for both {other} and {source}" if source is not None and other != source else "twice"
+            raise LinknetError(f"would be written {whose} (give the inputs different names, or "
+                               "separate --out folders)", out)
+        written[key] = source
+
+
+def atomic_write(path: str | os.PathLike, write: Callable[[io.BufferedWriter], None]) -> Path:
+    """Write a file through ``write(fileobj)`` into a temp file, then rename it into ``path``.
+
+    Raises:
+        LinknetError: ``path`` is a folder, or its folder cannot be created or written (the
+            message names ``path`` and the fault; nothing is left behind).
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise LinknetError("is a folder, cannot write a file there", path)
+    ensure_dir(path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as e:
+        raise LinknetError(f"cannot write ({_reason(e)})", path) from None
     try:
         # mkstemp makes the file private (0600); results are ordinary files (0666 less umask).
         umask = os.umask(0)
@@ -38,6 +115,10 @@ def atomic_write(path: str | os.PathLike, write: Callable[[io.BufferedWriter], N
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
+    except OSError as e:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise LinknetError(f"cannot write ({_reason(e)})", path) from None
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)

@@ -181,6 +181,12 @@ def load_dataset(root: str | os.PathLike, check_images: bool = False) -> list[Sa
     return samples
 
 
+def _xy_pairs(pts) -> bool:
+    return isinstance(pts, list) and all(
+        isinstance(p, list) and len(p) == 2 and all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                                    and math.isfinite(v) for v in p) for p in pts)
+
+
 def import_labelme(path: str | os.PathLike, ground_words=("ground", "g", "fixed", "frame")) -> Label:
     """Read a LabelMe annotation file as a label.
 
@@ -193,10 +199,15 @@ def import_labelme(path: str | os.PathLike, ground_words=("ground", "g", "fixed"
         raise LinknetError("not a LabelMe file: no 'shapes' list", path)
     points, ground, lines = [], [], []
     for k, shape in enumerate(data["shapes"]):
+        if not isinstance(shape, dict):
+            raise LinknetError(f"shape {k} is not a JSON object", path)
         kind = shape.get("shape_type", "polygon")
         pts = shape.get("points") or []
+        if kind in ("point", "line", "linestrip") and not _xy_pairs(pts):
+            raise LinknetError(f"shape {k}'s 'points' must be a list of [x, y] pairs of finite numbers", path)
         name = str(shape.get("label", "")).strip().lower()
-        flags = {str(f).lower() for f, on in (shape.get("flags") or {}).items() if on}
+        flags = shape.get("flags") if isinstance(shape.get("flags"), dict) else {}
+        flags = {str(f).lower() for f, on in flags.items() if on}
         if kind == "point":
             if len(pts) != 1:
                 raise LinknetError(f"shape {k} is a point with {len(pts)} coordinates", path)

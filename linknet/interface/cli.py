@@ -1,8 +1,10 @@
-"""The ``linknet`` command: generate, show, import-labelme, recognize, animate.
+"""The ``linknet`` command: generate, show, import-labelme, recognize, animate, export.
 
 A thin layer over the library: it parses arguments, calls library functions and prints. A user's
 mistake (a :class:`~linknet.errors.LinknetError`) is printed as one line on stderr with exit
-status 2; nothing else is caught.
+status 2; nothing else is caught. Every command names all it will write before it starts, and
+refuses (one line, nothing written) an output that would overwrite one of its inputs or another
+of its outputs, or that lies where nothing can be written.
 """
 
 from __future__ import annotations
@@ -17,16 +19,32 @@ from linknet.errors import LinknetError
 def _cmd_generate(args) -> int:
     from linknet.config import load_config
     from linknet.data.datasets import generate_split
+    from linknet.fileio import ensure_dir
 
+    out = Path(args.out)
+    # generate replaces its --out folder whole: only ever an empty one or an earlier dataset
+    if out.is_dir() and any(out.iterdir()) and not (out / "dataset.json").is_file():
+        raise LinknetError("is a folder that holds files and is no generated dataset; generate replaces "
+                           "its --out folder whole (choose a new or empty folder)", out)
+    if out.exists() and not out.is_dir():
+        raise LinknetError("exists and is not a folder", out)
+    ensure_dir(out.parent)
     config = load_config(args.config)
-    out = generate_split(args.split, args.out, config, count=args.count, seed=args.seed, progress=True)
+    out = generate_split(args.split, out, config, count=args.count, seed=args.seed, progress=True)
     print(f"wrote {out}")
     return 0
 
 
 def _cmd_show(args) -> int:
     from linknet.data.sheets import contact_sheet
+    from linknet.fileio import check_outputs, ensure_dir
 
+    dataset = Path(args.dataset)
+    inputs = [p for sub in ("images", "labels") for p in sorted((dataset / sub).glob("*"))]
+    check_outputs([(args.out, None)], inputs)
+    ensure_dir(Path(args.out).parent)
+    if Path(args.out).is_dir():
+        raise LinknetError("is a folder; --out names the contact sheet PNG", args.out)
     out = contact_sheet(args.dataset, args.out, columns=args.columns, limit=args.limit,
                         per_subset=args.per_subset)
     print(f"wrote {out}")
@@ -34,19 +52,35 @@ def _cmd_show(args) -> int:
 
 
 def _cmd_import_labelme(args) -> int:
+    import os
     import shutil
 
     from linknet.data.labels import import_labelme, write_label
+    from linknet.fileio import check_outputs, ensure_dir
 
     out = Path(args.out)
-    (out / "images").mkdir(parents=True, exist_ok=True)
+    ensure_dir(out)
+    labels = []
     for f in args.files:
         label = import_labelme(f)
         src = (Path(f).parent / label.image)
         if not src.is_file():
             raise LinknetError(f"its image {label.image!r} does not exist", f)
+        labels.append((f, src, label))
+    # every file is read and every name known before the first is written
+    outputs = [(out / "labels" / f"{src.stem}.json", f) for f, src, _ in labels]
+    # an image already in place (--out is the folder it came from) is kept, not copied onto itself
+    copies = [(out / "images" / src.name, f) for f, src, _ in labels
+              if not (out / "images" / src.name).exists() or not os.path.samefile(src, out / "images" / src.name)]
+    check_outputs(outputs + copies, [*args.files, *(src for _, src, _ in labels)])
+    ensure_dir(out / "images")
+    for f, src, label in labels:
         dst = out / "images" / src.name
-        shutil.copyfile(src, dst)
+        if not dst.exists() or not os.path.samefile(src, dst):
+            try:
+                shutil.copyfile(src, dst)
+            except OSError as e:
+                raise LinknetError(f"cannot copy its image here ({e.strerror or type(e).__name__})", dst) from None
         label = type(label)(**{**label.__dict__, "image": f"images/{src.name}"})
         write_label(out / "labels" / f"{src.stem}.json", label)
         print(f"{f} -> {out / 'labels' / (src.stem + '.json')}")
@@ -71,25 +105,29 @@ def _recognize_settings(items: list[str]) -> dict:
 def _cmd_recognize(args) -> int:
     from tqdm import tqdm
 
+    from linknet.config import save_config
+    from linknet.fileio import check_outputs, ensure_dir
     from linknet.interface.recognize import load_default_model, recognize_file, with_optimizer
     from linknet.mechanics.animate import animate_linkage, parse_crank
     from linknet.pipeline import load_model
 
     crank = parse_crank(args.crank, "--crank")
     settings = _recognize_settings(args.set)
+    out = Path(args.out)
+    kinds = (".json", ".png") + ((".gif", ".csv") if args.animate else ())
+    # two inputs of one name (a/x.png, b/x.png) are refused here: neither overwrites the other
+    check_outputs([(out / "config.yaml", None)]
+                  + [(out / f"{Path(p).stem}{kind}", p) for p in args.images for kind in kinds],
+                  [*args.images, *([args.checkpoint] if args.checkpoint else [])])
+    ensure_dir(out)
     model = load_model(args.checkpoint) if args.checkpoint else load_default_model(args.style)
     model = with_optimizer(model, settings)
-    out = Path(args.out)
+    save_config(out / "config.yaml", model.config)
     failed = 0
-    taken: dict[str, str] = {}
     # a bar only for several images on a terminal (tqdm's disable=None)
     for path in tqdm(args.images, desc="recognize", unit="image", disable=None if len(args.images) > 1 else True):
         name = Path(path).stem
         try:
-            if name in taken:
-                raise LinknetError(f"its output name {name!r} is taken by {taken[name]} in this call "
-                                   "(rename one of them)", path)
-            taken[name] = path
             result = recognize_file(model, path, out, seed=args.seed)
         except LinknetError as e:
             failed += 1
@@ -111,11 +149,17 @@ def _cmd_recognize(args) -> int:
 
 
 def _cmd_animate(args) -> int:
+    from linknet.fileio import check_outputs
     from linknet.mechanics.animate import animate_file
 
+    if args.out and len(args.files) > 1:
+        raise LinknetError(f"--out names one GIF, for one input only ({len(args.files)} given; leave it out "
+                           "to write NAME.gif beside each)")
+    gifs = [Path(args.out) if args.out else Path(path).with_suffix(".gif") for path in args.files]
+    check_outputs([(o, f) for f, gif in zip(args.files, gifs) for o in (gif, gif.with_suffix(".csv"))],
+                  [*args.files, *([args.image] if args.image else [])])
     failed = 0
-    for path in args.files:
-        out = Path(args.out) if args.out and len(args.files) == 1 else Path(path).with_suffix(".gif")
+    for path, out in zip(args.files, gifs):
         try:
             anim = animate_file(path, out, crank=args.crank, rank=args.rank, image=args.image,
                                 max_frames=args.frames)
@@ -129,17 +173,17 @@ def _cmd_animate(args) -> int:
 
 def _cmd_export(args) -> int:
     from linknet.candidates import read_recognition
-    from linknet.fileio import atomic_write_bytes
+    from linknet.fileio import atomic_write_bytes, check_outputs
+    from linknet.mechanics.animate import parse_crank
     from linknet.mechanics.export import to_pylinkage_script
 
+    out = Path(args.out) if args.out else Path(args.file).with_suffix(".pylinkage.py")
+    check_outputs([(out, args.file)], [args.file])
     _, _, solutions = read_recognition(args.file)
     if not 1 <= args.rank <= len(solutions):
         raise LinknetError(f"has {len(solutions)} solutions, no rank {args.rank}", args.file)
-    from linknet.mechanics.animate import parse_crank
-
     script = to_pylinkage_script(solutions[args.rank - 1].linkage, crank=parse_crank(args.crank, args.file),
                                  source=args.file)
-    out = Path(args.out) if args.out else Path(args.file).with_suffix(".pylinkage.py")
     atomic_write_bytes(out, script.encode())
     print(f"wrote {out}")
     return 0
@@ -172,7 +216,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("recognize", help="recognize linkages in images (SPEC section 2 JSON + overlay PNG)")
     r.add_argument("images", nargs="+", help="image files (PNG, JPEG, ...; any size, grey, colour or 16-bit)")
-    r.add_argument("--out", required=True, help="folder for NAME.json (SPEC section 2) and NAME.png per image")
+    r.add_argument("--out", required=True, help="folder for NAME.json (SPEC section 2) and NAME.png per image, and the config.yaml used")
     r.add_argument("--checkpoint", default=None, help="a model from train.py (default: the shipped one)")
     r.add_argument("--style", choices=["textbook", "sketch"], default="textbook",
                    help="which shipped model to use when no checkpoint is given")

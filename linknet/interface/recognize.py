@@ -23,7 +23,7 @@ from PIL import Image
 from linknet.candidates import Candidates, Solution, recognition_json
 from linknet.config import config_from_dict, config_to_dict
 from linknet.errors import LinknetError
-from linknet.fileio import atomic_write_json, load_rgb, save_image
+from linknet.fileio import atomic_write_json, check_outputs, load_rgb, save_image
 from linknet.mechanics.linkage import Linkage
 from linknet.pipeline import load_model, recognize
 from linknet.viz import draw_candidates, draw_linkage, side_by_side
@@ -67,7 +67,7 @@ def with_optimizer(model, overrides: dict | None):
         return model
     data = config_to_dict(model.config)
     data["optimizer"].update(overrides)
-    config = config_from_dict(data, "<optimizer override>")
+    config = config_from_dict(data, "--set")
     return dataclasses.replace(model, config=config)
 
 
@@ -198,11 +198,16 @@ def recognize_file(model, path: str | os.PathLike, out_dir: str | os.PathLike, s
         :class:`RecognizedImage`.
 
     Raises:
-        LinknetError: a bad image file (see :func:`prepare_image`), or no linkage found in it.
+        LinknetError: a bad image file (see :func:`prepare_image`), no linkage found in it, an
+            output that would overwrite the image (checked before any work), or an ``out_dir``
+            that cannot be written.
     """
 
     if max_solutions is not None and max_solutions < 1:
         raise ValueError(f"max_solutions must be at least 1, got {max_solutions}")
+    out_dir = Path(out_dir)
+    name = name or Path(path).stem
+    check_outputs([(out_dir / f"{name}.json", path), (out_dir / f"{name}.png", path)], [path])
     t0 = time.perf_counter()
     prep = prepare_image(path)
     rec = recognize(model, prep.grey, seed=seed)
@@ -211,8 +216,6 @@ def recognize_file(model, path: str | os.PathLike, out_dir: str | os.PathLike, s
     if not solutions:
         raise LinknetError(f"no linkage found ({cands.num_joints} joint candidates and "
                            f"{len(cands.edges)} connections survived detection)", path)
-    out_dir = Path(out_dir)
-    name = name or Path(path).stem
     data = recognition_json(str(path), prep.width, prep.height, cands, list(solutions),
                             working_size=list(prep.grey.shape[::-1]))
     json_path = atomic_write_json(out_dir / f"{name}.json", data)

@@ -22,7 +22,7 @@ from PIL import Image, ImageDraw
 
 from linknet.candidates import read_recognition
 from linknet.errors import LinknetError
-from linknet.fileio import atomic_write, atomic_write_bytes, load_rgb
+from linknet.fileio import atomic_write, atomic_write_bytes, check_outputs, load_rgb
 from linknet.mechanics.kinematics import Motion, simulate
 from linknet.mechanics.linkage import Linkage
 from linknet.viz import draw_linkage
@@ -158,27 +158,37 @@ def animate_linkage(linkage: Linkage, background: np.ndarray, gif_path: str | os
         max_frames: GIF frames per sweep (a rocker's GIF goes there and back).
 
     Raises:
-        LinknetError: the mechanism does not move (DOF 0 or 2+, no crank, locked), or ``crank``
-            is not a link on a ground pivot. Nothing is written then.
+        LinknetError: the mechanism does not move (DOF 0 or 2+, no crank, locked), ``crank``
+            is not a link on a ground pivot, or the GIF and CSV would be one file (``gif_path``
+            ending in ``.csv``) or overwrite ``source``. Nothing is written then.
     """
+    gif_path = Path(gif_path)
+    check_outputs([(gif_path, source), (gif_path.with_suffix(".csv"), source)], [source] if source else [])
     crank = check_crank(linkage, crank, source)
     motion = simulate(linkage, crank=crank, steps=steps)
     motion.require_moving(source)
     frames = render_frames(background, linkage, motion, max_frames=max_frames)
-    gif_path = Path(gif_path)
     csv_path = write_paths_csv(gif_path.with_suffix(".csv"), motion)
     atomic_write(gif_path, lambda f: frames[0].save(f, format="GIF", save_all=True, append_images=frames[1:],
                                                     duration=duration_ms, loop=0, disposal=2))
     return Animation(gif_path, csv_path, motion)
 
 
+def _background_files(data: dict, json_path: Path) -> list[Path]:
+    """Where the image a recognition file names may be: as given, or beside the JSON."""
+    raw = str(data.get("image") or "")
+    if not raw:
+        return []
+    named = Path(raw)
+    return [named, json_path.parent / named, json_path.parent / named.name]
+
+
 def _background(data: dict, json_path: Path, image: str | os.PathLike | None) -> np.ndarray:
     """The image a recognition file refers to (as given, or beside the JSON), or white paper."""
     if image is not None:
         return load_rgb(image)
-    named = Path(str(data.get("image", "")))
-    for candidate in (named, json_path.parent / named, json_path.parent / named.name):
-        if str(named) and candidate.is_file():
+    for candidate in _background_files(data, json_path):
+        if candidate.is_file():
             background = load_rgb(candidate)
             if background.shape[:2] == (int(data["height"]), int(data["width"])):
                 return background
@@ -199,9 +209,16 @@ def animate_file(json_path: str | os.PathLike, gif_path: str | os.PathLike, cran
             the JSON; white paper where neither exists).
         steps: poses per full crank turn in the CSV.
         max_frames: GIF frames per sweep.
+
+    Raises:
+        LinknetError: as :func:`animate_linkage`, a malformed file, or a GIF or CSV path that is
+            the JSON itself or the image drawn under the motion (checked before any work).
     """
     json_path = Path(json_path)
     data, _, solutions = read_recognition(json_path)
+    gif_path = Path(gif_path)
+    backgrounds = [image] if image is not None else [p for p in _background_files(data, json_path) if p.is_file()]
+    check_outputs([(gif_path, json_path), (gif_path.with_suffix(".csv"), json_path)], [json_path, *backgrounds])
     if not 1 <= rank <= len(solutions):
         raise LinknetError(f"has {len(solutions)} solutions, no rank {rank}", json_path)
     linkage = solutions[rank - 1].linkage
