@@ -71,13 +71,16 @@ def check_outputs(outputs: Iterable[tuple[str | os.PathLike, Any]], inputs: Iter
             path, ``..``, a symlink, a hard link) counts as the same.
 
     Raises:
-        LinknetError: naming the output and the input (or the other output) it collides with.
+        LinknetError: naming the output and the input (or the other output) it collides with,
+            or an output that is a folder.
     """
     given = {}
     for p in inputs:
         given.setdefault(_identity(p), p)
     written: dict = {}
     for out, source in outputs:
+        if Path(out).is_dir():
+            raise LinknetError("is a folder, cannot write a file there", out)
         key = _identity(out)
         if key in given:
             raise LinknetError(f"the output {out} would overwrite this input (choose another output "

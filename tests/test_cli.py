@@ -1,5 +1,6 @@
 """The ``linknet`` command's recognize / animate / export: one line per bad input, the others
-still processed, coordinates in the input's pixels, animations and pylinkage scripts."""
+still processed, coordinates in the input's pixels, animations and pylinkage scripts; no output
+ever overwrites an input, and every fault of the user's is one line (never a traceback)."""
 
 import json
 import struct
@@ -98,7 +99,7 @@ def test_bad_inputs_one_line_each_and_the_others_still_processed(tmp_path, capsy
     assert len(errors) == len(bad) == len(captured.err.strip().splitlines())
     for line, (name, fault) in zip(errors, bad.items()):
         assert line.startswith(f"linknet: error: {tmp_path / name}: ") and fault in line, line
-    assert sorted(p.name for p in out.iterdir()) == ["good.json", "good.png"]
+    assert sorted(p.name for p in out.iterdir()) == ["config.yaml", "good.json", "good.png"]
     data = json.loads((out / "good.json").read_text())
     assert (data["image"], data["width"], data["height"]) == (str(good), 1600, 1200)
     top = data["solutions"][0]
@@ -136,6 +137,16 @@ def test_output_is_spec_section_2(tmp_path, capsys, figure, label_as_vision, unt
                                         "residual_connections", "feasibility"}
     top = sols[0]
     assert top["feasible"] and len(top["ground"]) == 2
+    # the resolved config is written beside the outputs, with the --set override
+    from linknet.config import config_to_dict, load_config
+    from linknet.pipeline import load_model
+
+    written = load_config(tmp_path / "o" / "config.yaml")
+    assert written.optimizer.runs == 2
+    expected = config_to_dict(load_model(untrained_checkpoint).config)
+    expected["optimizer"]["runs"] = 2
+    assert config_to_dict(written) == expected
+    assert not [p for p in (tmp_path / "o").iterdir() if p.name.startswith(".")]  # no temp files left
 
 
 def test_recognize_and_animate_in_one_call(tmp_path, capsys, figure, label_as_vision, untrained_checkpoint):
@@ -237,3 +248,208 @@ def test_animate_reports_dof(tmp_path, capsys):
     assert err[0].startswith(f"linknet: error: {files[0]}: the linkage has 0 degrees of freedom")
     assert err[1].startswith(f"linknet: error: {files[1]}: the linkage has 2 degrees of freedom")
     assert not list(tmp_path.glob("*.gif"))
+
+
+# --------------------------------------------------------------------------- nothing given is lost
+
+def _one_error(capsys) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("linknet: error: "), err
+    return err[0]
+
+
+def _tree(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.mark.parametrize("kind", ["png", "gif", "json", "csv"])
+def test_no_output_overwrites_an_input(tmp_path, capsys, monkeypatch, figure, untrained_checkpoint, kind):
+    """Each output kind aimed at an input (as given, through another spelling, through a symlink)
+    is one line before any work, and every file is left as it was."""
+    rgb, lk = figure
+    folder = tmp_path / "inplace"
+    folder.mkdir()
+    Image.fromarray(rgb).save(folder / "fig.png")
+    Image.fromarray(rgb).save(folder / "fig.gif")
+    rec = _recognition_file(folder, lk, "rec")
+    ckpt = ["--checkpoint", str(untrained_checkpoint)]
+    monkeypatch.chdir(tmp_path)
+    if kind == "png":  # the overlay OUT/NAME.png onto the image, the folder spelt another way
+        argv, victim = ["recognize", "inplace/fig.png", "--out", "inplace/../inplace", *ckpt], "inplace/fig.png"
+    elif kind == "gif":  # recognize --animate's OUT/NAME.gif onto a GIF input
+        argv, victim = ["recognize", "inplace/fig.gif", "--out", "inplace", "--animate", *ckpt], "inplace/fig.gif"
+    elif kind == "json":  # the animation onto its own recognition file
+        argv, victim = ["animate", "inplace/rec.json", "--out", "inplace/rec.json"], "inplace/rec.json"
+    else:  # OUT/NAME.csv is a symlink to the input image
+        (tmp_path / "o").mkdir()
+        (tmp_path / "o" / "fig.csv").symlink_to(folder / "fig.png")
+        argv, victim = ["recognize", "inplace/fig.png", "--out", "o", "--animate", *ckpt], "inplace/fig.png"
+    before = _tree(tmp_path)
+    assert main(argv) == 2
+    line = _one_error(capsys)
+    assert line.startswith(f"linknet: error: {victim}: the output ") and "would overwrite this input" in line
+    assert _tree(tmp_path) == before
+    assert rec.is_file()
+
+
+def test_export_and_animate_outputs_onto_their_inputs(tmp_path, capsys, figure):
+    _, lk = figure
+    rec = _recognition_file(tmp_path, lk, "rec")
+    Image.new("RGB", (800, 600), "white").save(tmp_path / "paper.gif")
+    before = _tree(tmp_path)
+    for argv in (["export", str(rec), "--out", str(rec)],
+                 ["animate", str(rec), "--out", str(tmp_path / "paper.gif"), "--image", str(tmp_path / "paper.gif")],
+                 ["animate", str(rec), "--out", str(tmp_path / "rec.csv")]):  # GIF and CSV one file
+        assert main(argv) == 2, argv
+        line = _one_error(capsys)
+        assert "would overwrite this input" in line or "would be written twice" in line, line
+    assert _tree(tmp_path) == before
+    assert main(["animate", str(rec), str(rec), "--out", str(tmp_path / "x.gif")]) == 2
+    assert "--out names one GIF, for one input only" in _one_error(capsys)
+
+
+def test_two_inputs_of_one_name_are_refused_before_work(tmp_path, capsys, figure, untrained_checkpoint):
+    rgb, _ = figure
+    for sub in ("a", "b"):
+        (tmp_path / sub).mkdir()
+        Image.fromarray(rgb).save(tmp_path / sub / "x.png")
+    out = tmp_path / "out"
+    assert main(["recognize", str(tmp_path / "a" / "x.png"), str(tmp_path / "b" / "x.png"), "--out", str(out),
+                 "--checkpoint", str(untrained_checkpoint)]) == 2
+    line = _one_error(capsys)
+    assert line == (f"linknet: error: {out / 'x.json'}: would be written for both {tmp_path / 'a' / 'x.png'} "
+                    f"and {tmp_path / 'b' / 'x.png'} (give the inputs different names, or separate --out folders)")
+    assert not out.exists()
+
+
+def _tiny_dataset(folder: Path, rgb: np.ndarray, lk: Linkage) -> Path:
+    from linknet.data.labels import Label, write_label
+
+    (folder / "images").mkdir(parents=True)
+    Image.fromarray(rgb).save(folder / "images" / "a.png")
+    write_label(folder / "labels" / "a.json", Label(image="images/a.png", width=800, height=600, linkage=lk))
+    return folder
+
+
+def _labelme_file(folder: Path, rgb: np.ndarray) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(rgb).save(folder / "lm.png")
+    shapes = [{"label": "joint", "shape_type": "point", "points": [[100, 100]]},
+              {"label": "ground", "shape_type": "point", "points": [[300, 100]]},
+              {"label": "link", "shape_type": "line", "points": [[100, 100], [300, 100]]}]
+    path = folder / "lm.json"
+    path.write_text(json.dumps({"shapes": shapes, "imagePath": "lm.png", "imageWidth": 800, "imageHeight": 600}))
+    return path
+
+
+@pytest.mark.parametrize("command", ["recognize", "animate", "export", "generate", "show", "import-labelme"])
+@pytest.mark.parametrize("place", ["an existing file", "under a file", "in /proc"])
+def test_unwritable_out_is_one_line(tmp_path, capsys, figure, untrained_checkpoint, command, place):
+    rgb, lk = figure
+    somefile = tmp_path / "somefile"
+    somefile.write_text("kept\n")
+    folder_out = command in ("recognize", "generate", "import-labelme")
+    if place == "an existing file":
+        # a folder --out that is a file; a file --out that is a folder
+        out, fault = (somefile, "exists and is not a folder") if folder_out else (tmp_path, "is a folder")
+    elif place == "under a file":
+        out, fault = somefile / "out" / ("" if folder_out else "x.gif"), "somefile"
+    else:
+        out, fault = Path("/proc/linknet-test/out") / ("" if folder_out else "x.gif"), "/proc/linknet-test"
+    rec = _recognition_file(tmp_path, lk, "rec")
+    Image.fromarray(rgb).save(tmp_path / "fig.png")
+    inputs = {"recognize": [str(tmp_path / "fig.png"), "--checkpoint", str(untrained_checkpoint)],
+              "animate": [str(rec)], "export": [str(rec)], "generate": ["--split", "textbook", "--count", "1"],
+              "show": [str(_tiny_dataset(tmp_path / "ds", rgb, lk))],
+              "import-labelme": [str(_labelme_file(tmp_path / "lm", rgb))]}[command]
+    before = _tree(tmp_path)
+    assert main([command, *inputs, "--out", str(out)]) == 2
+    line = _one_error(capsys)
+    assert fault in line and str(out).rstrip("/").split("/")[1] in line, line
+    assert _tree(tmp_path) == before
+
+
+def test_generate_never_replaces_a_folder_of_other_files(tmp_path, capsys):
+    (tmp_path / "project").mkdir()
+    (tmp_path / "project" / "thesis.tex").write_text("years of work\n")
+    assert main(["generate", "--split", "textbook", "--count", "1", "--out", str(tmp_path / "project")]) == 2
+    assert "is no generated dataset; generate replaces its --out folder whole" in _one_error(capsys)
+    assert (tmp_path / "project" / "thesis.tex").read_text() == "years of work\n"
+
+
+def test_import_labelme_into_its_own_folder(tmp_path, capsys, figure):
+    """--out the dataset the files came from: the image is kept in place, the label written beside."""
+    rgb, _ = figure
+    lm = _labelme_file(tmp_path / "ds" / "images", rgb)
+    image = (tmp_path / "ds" / "images" / "lm.png").read_bytes()
+    assert main(["import-labelme", str(lm), "--out", str(tmp_path / "ds")]) == 0
+    assert (tmp_path / "ds" / "images" / "lm.png").read_bytes() == image
+    assert json.loads((tmp_path / "ds" / "labels" / "lm.json").read_text())["image"] == "images/lm.png"
+    # a LabelMe file where the label would go is an input: refused
+    (tmp_path / "ds" / "labels" / "lm.json").unlink()
+    lm2 = _labelme_file(tmp_path / "ds" / "labels", rgb)
+    assert main(["import-labelme", str(lm2), "--out", str(tmp_path / "ds")]) == 2
+    assert "would overwrite this input" in _one_error(capsys)
+
+
+# --------------------------------------------------------------------------- one line per fault
+
+def _corrupt(tmp_path, rgb):
+    Image.fromarray(rgb).save(tmp_path / "whole.png")
+    (tmp_path / "bad.png").write_bytes((tmp_path / "whole.png").read_bytes()[:3000])
+
+
+def _labelme(tmp_path, rgb, shapes):
+    (tmp_path / "bad.json").write_text(json.dumps({"shapes": shapes, "imagePath": "x.png", "imageWidth": 800,
+                                                   "imageHeight": 600}))
+
+
+FAULTS = {
+    "corrupt image": (lambda t, rgb: _corrupt(t, rgb), ["recognize", "bad.png"], "bad.png: corrupt or truncated"),
+    "non-image file": (lambda t, rgb: (t / "bad.png").write_text("a, b\n1, 2\n"), ["recognize", "bad.png"],
+                       "bad.png: not an image file"),
+    "unsupported format": (lambda t, rgb: (t / "bad.svg").write_text("<svg xmlns='http://www.w3.org/2000/svg'/>"),
+                           ["recognize", "bad.svg"], "bad.svg: not an image file PIL can read"),
+    "image too small": (lambda t, rgb: Image.new("L", (20, 20), 255).save(t / "bad.png"), ["recognize", "bad.png"],
+                        "bad.png: image is 20 x 20: too small"),
+    "image too thin": (lambda t, rgb: Image.new("L", (2000, 100), 255).save(t / "bad.png"), ["recognize", "bad.png"],
+                       "bad.png: image is 2000 x 100: at working scale (800 x 40)"),
+    "label not JSON": (lambda t, rgb: (_tiny_dataset(t / "ds", rgb, Linkage([[0, 0], [9, 9]], [(0, 1)])),
+                                       (t / "ds" / "labels" / "a.json").write_text('{"image": "images/a.png",')),
+                       ["show", "ds"], "ds/labels/a.json: not valid JSON"),
+    "label malformed": (lambda t, rgb: (_tiny_dataset(t / "ds", rgb, Linkage([[0, 0], [9, 9]], [(0, 1)])),
+                                        (t / "ds" / "labels" / "a.json").write_text(json.dumps(
+                                            {"image": "images/a.png", "width": 800, "height": 600,
+                                             "joints": 5, "edges": []}))),
+                        ["show", "ds"], "ds/labels/a.json: 'joints' must be a list"),
+    "labelme shape not an object": (lambda t, rgb: _labelme(t, rgb, [1, 2]), ["import-labelme", "bad.json"],
+                                    "bad.json: shape 0 is not a JSON object"),
+    "labelme points not numbers": (lambda t, rgb: _labelme(t, rgb, [{"shape_type": "point", "points": [["a", 1]]}]),
+                                   ["import-labelme", "bad.json"], "bad.json: shape 0's 'points' must be"),
+    "unknown --set key": (lambda t, rgb: Image.fromarray(rgb).save(t / "x.png"),
+                          ["recognize", "x.png", "--set", "optimizer.speed=3"],
+                          "--set: unknown config key 'optimizer.speed'"),
+    "junk checkpoint": (lambda t, rgb: (Image.fromarray(rgb).save(t / "x.png"), (t / "junk.pt").write_text("junk")),
+                        ["recognize", "x.png", "--checkpoint", "junk.pt"], "junk.pt: not a linknet checkpoint"),
+    "checkpoint lacking keys": (None, ["recognize", "x.png", "--checkpoint", "lacks.pt"],
+                                "lacks.pt: checkpoint config lacks optimizer.runs"),
+}
+
+
+@pytest.mark.parametrize("fault", sorted(FAULTS))
+def test_every_fault_is_one_line(tmp_path, capsys, monkeypatch, figure, untrained_checkpoint, fault):
+    rgb, _ = figure
+    make, argv, message = FAULTS[fault]
+    if make is None:  # a checkpoint whose config lacks a key
+        state = torch.load(untrained_checkpoint, weights_only=True)
+        del state["config"]["optimizer"]["runs"]
+        torch.save(state, tmp_path / "lacks.pt")
+        Image.fromarray(rgb).save(tmp_path / "x.png")
+    else:
+        make(tmp_path, rgb)
+    if argv[0] == "recognize" and "--checkpoint" not in argv:
+        argv = [*argv, "--checkpoint", str(untrained_checkpoint)]
+    monkeypatch.chdir(tmp_path)
+    assert main([*argv, "--out", "out" if argv[0] != "show" else "sheet.png"]) in (1, 2)
+    line = _one_error(capsys)
+    assert line.startswith(f"linknet: error: {message}"), line

@@ -149,7 +149,7 @@ def _cmd_recognize(args) -> int:
 
 
 def _cmd_animate(args) -> int:
-    from linknet.fileio import check_outputs
+    from linknet.fileio import check_outputs, ensure_dir
     from linknet.mechanics.animate import animate_file
 
     if args.out and len(args.files) > 1:
@@ -158,6 +158,8 @@ def _cmd_animate(args) -> int:
     gifs = [Path(args.out) if args.out else Path(path).with_suffix(".gif") for path in args.files]
     check_outputs([(o, f) for f, gif in zip(args.files, gifs) for o in (gif, gif.with_suffix(".csv"))],
                   [*args.files, *([args.image] if args.image else [])])
+    for gif in gifs:
+        ensure_dir(gif.parent)
     failed = 0
     for path, out in zip(args.files, gifs):
         try:
