@@ -453,3 +453,33 @@ def test_every_fault_is_one_line(tmp_path, capsys, monkeypatch, figure, untraine
     assert main([*argv, "--out", "out" if argv[0] != "show" else "sheet.png"]) in (1, 2)
     line = _one_error(capsys)
     assert line.startswith(f"linknet: error: {message}"), line
+
+
+def test_shared_writers_name_an_unwritable_place(tmp_path, untrained_checkpoint):
+    """train.py and evaluate.py write through these helpers: each fault is one LinknetError line."""
+    from linknet.config import load_config, save_config
+    from linknet.errors import LinknetError
+    from linknet.fileio import atomic_write_json, check_outputs, ensure_dir, save_image
+    from linknet.pipeline import load_model, save_model
+
+    somefile = tmp_path / "somefile"
+    somefile.write_text("kept\n")
+    model = load_model(untrained_checkpoint)
+    writers = {"json": lambda p: atomic_write_json(p, {"a": 1}), "config": lambda p: save_config(p, load_config()),
+               "image": lambda p: save_image(p, np.zeros((4, 4), np.uint8)), "checkpoint": lambda p: save_model(model, p)}
+    for name, write in writers.items():
+        for path, fault in ((somefile / "run" / "x", f"{somefile} is a file"), (tmp_path, "is a folder"),
+                            (Path("/proc/linknet-test/x"), "/proc/linknet-test: cannot create this folder")):
+            with pytest.raises(LinknetError) as e:
+                write(path)
+            assert fault in str(e.value) and "\n" not in str(e.value), (name, str(e.value))
+    with pytest.raises(LinknetError, match=f"{somefile}: exists and is not a folder"):
+        ensure_dir(somefile)
+    assert ensure_dir(tmp_path / "new" / "run").is_dir()
+    assert somefile.read_text() == "kept\n"
+    # the same file under another spelling, or through a hard link, is an input
+    (tmp_path / "hard").hardlink_to(somefile)
+    for spelling in (tmp_path / "new" / ".." / "somefile", tmp_path / "hard"):
+        with pytest.raises(LinknetError, match="would overwrite this input"):
+            check_outputs([(spelling, None)], [somefile])
+    check_outputs([(tmp_path / "a.json", None), (tmp_path / "b.json", None)], [somefile])
