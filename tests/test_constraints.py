@@ -97,13 +97,12 @@ def test_textbook_mechanisms_satisfy_all_constraints(name):
 
 
 def test_data_engine_mechanisms_satisfy_all_constraints():
-    mech = pytest.importorskip("linknet.mechanics.generator")
-    if not hasattr(mech, "random_mechanism"):
-        pytest.skip("linknet.mechanics.generator has no random_mechanism yet")
+    from linknet.mechanics.generator import FAMILIES, random_mechanism
+
     rng = np.random.default_rng(0)
-    families = getattr(mech, "FAMILIES", (None,))
-    for k in range(3 * len(families)):
-        m = mech.random_mechanism(rng, family=families[k % len(families)])
+    assert FAMILIES
+    for k in range(3 * len(FAMILIES)):
+        m = random_mechanism(rng, family=FAMILIES[k % len(FAMILIES)])
         lk = m.linkage
         assert graph_theoretic_constraints(lk.num_joints, lk.edges).all(), m.family
         assert naive_constraints(lk.joints, np.ones(lk.num_joints, bool), lk.edges, 20.0).all()

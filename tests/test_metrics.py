@@ -241,45 +241,60 @@ def test_steps_combinations():
 def test_steps_assignment_beats_nearest_neighbour():
     # Pred joint A sits within radius of true 0 but has the edges of true 1 (60 px away); moving
     # it to true 1 (1 step) and adding joint 0 with its edge (2) is cheaper than keeping it at 0
-    # (remove 2 wrong edges, add 2 missing ones, add joint 1: 5).
+    # (remove the wrong edge A-(60, 200), add the 2 missing ones, add joint 1: 4).
     truth = Linkage([[0, 0], [60, 0], [60, 200], [200, 0]], [(0, 3), (1, 2), (1, 3)])
     pred = Linkage([[5, 0], [60, 200], [200, 0]], [(0, 1), (0, 2)])
     assert correction_steps(pred, truth, R) == 3
+    assert _assignment_steps(pred, truth, R, [1, 2, 3]) == 3
     # Nearest-neighbour baseline for contrast: A -> true 0 costs more.
+    nearest = [int(np.argmin(np.linalg.norm(truth.joints - p, axis=1))) for p in pred.joints]
+    assert nearest == [0, 2, 3]
+    assert _assignment_steps(pred, truth, R, nearest) == 4
     assert not solution_correct(pred, truth, R)
 
 
 def test_user_effort_ratio_cap_and_empty_solution():
     assert user_effort_ratio(0, FOURBAR) == 0.0
-    assert user_effort_ratio(100, FOURBAR) == 1.0
+    assert manual_steps(FOURBAR) == 7
+    assert user_effort_ratio(6, FOURBAR) == pytest.approx(6 / 7)
+    # capped at 1: a solution worse than none costs what building the model by hand costs
+    assert user_effort_ratio(7, FOURBAR) == user_effort_ratio(8, FOURBAR) == user_effort_ratio(100, FOURBAR) == 1.0
+    # five far joints, all joined (K5): 4 moves, 1 removal and 3 wrong edges of the kept K4
+    much_wrong = Linkage([[400.0 + 50 * k, 50 + 10 * k] for k in range(5)], list(itertools.combinations(range(5), 2)))
+    steps = correction_steps(much_wrong, FOURBAR, R)
+    assert steps == 8 > manual_steps(FOURBAR) and user_effort_ratio(steps, FOURBAR) == 1.0
     empty = Linkage(np.zeros((0, 2)), [])
     assert correction_steps(empty, FOURBAR, R) == manual_steps(FOURBAR) == 7
 
 
+def _assignment_steps(pred: Linkage, truth: Linkage, radius: float, assign) -> int:
+    """The steps of one final assignment (``assign[i]``: the true joint pred joint ``i`` ends at,
+    -1 removed), counted term by term as in :func:`correction_steps`'s docstring."""
+    te = set(truth.edges)
+    used = [s for s in assign if s >= 0]
+    assert len(used) == len(set(used))
+    cost = 0
+    for i, s in enumerate(assign):
+        if s < 0:
+            cost += 1
+        elif np.linalg.norm(pred.joints[i] - truth.joints[s]) > radius:
+            cost += 1
+    cost += truth.num_joints - len(used)
+    mapped = set()
+    for i, j in pred.edges:
+        if assign[i] >= 0 and assign[j] >= 0:
+            e = (min(assign[i], assign[j]), max(assign[i], assign[j]))
+            mapped.add(e)
+            cost += e not in te
+    cost += len(te - mapped)
+    return cost
+
+
 def _brute_force_steps(pred: Linkage, truth: Linkage, radius: float) -> int:
     n, t = pred.num_joints, truth.num_joints
-    te = set(truth.edges)
-    best = None
-    for assign in itertools.product(range(-1, t), repeat=n):
-        used = [s for s in assign if s >= 0]
-        if len(used) != len(set(used)):
-            continue
-        cost = 0
-        for i, s in enumerate(assign):
-            if s < 0:
-                cost += 1
-            elif np.linalg.norm(pred.joints[i] - truth.joints[s]) > radius:
-                cost += 1
-        cost += t - len(used)
-        mapped = set()
-        for i, j in pred.edges:
-            if assign[i] >= 0 and assign[j] >= 0:
-                e = (min(assign[i], assign[j]), max(assign[i], assign[j]))
-                mapped.add(e)
-                cost += e not in te
-        cost += len(te - mapped)
-        best = cost if best is None else min(best, cost)
-    return best
+    return min(_assignment_steps(pred, truth, radius, assign)
+               for assign in itertools.product(range(-1, t), repeat=n)
+               if len({s for s in assign if s >= 0}) == sum(s >= 0 for s in assign))
 
 
 @st.composite

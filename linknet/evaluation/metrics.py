@@ -18,6 +18,10 @@ Conventions (SPEC section 3):
   false positive), and so is every connection touching it.
 * ``optional`` true edges (the drawn frame links between two ground pivots, when scored under the
   paper's implicit-frame convention) are neither required nor penalised.
+* The user effort ratio (Eq. 10, :func:`user_effort_ratio`) is the correction steps over the
+  steps of building the model by hand, **capped at 1**: a top solution that would take more
+  steps to correct than to draw anew counts as drawing anew (ratio 1), so the pooled ratio lies
+  in [0, 1] as SPEC section 3 requires.
 """
 
 from __future__ import annotations
@@ -161,8 +165,10 @@ class JointMatch:
 def match_joints(pred_xy, pred_conf, true_xy, radius: float, ignore_xy=None) -> JointMatch:
     """Match detected joints to true joints, greedily by confidence (PASCAL VOC).
 
-    Each detection, most confident first, goes to its nearest true joint within ``radius``; a
-    detection whose nearest true joint is already taken is a duplicate, a false positive.
+    Each detection, most confident first, goes to its nearest true joint if that joint is within
+    ``radius`` and not yet taken; a detection whose nearest true joint is already taken is a
+    duplicate, a false positive (it does not fall back to a farther unmatched joint, as in the
+    module docstring). A false positive within ``radius`` of an extra point is ignored instead.
 
     Args:
         pred_xy: ``(K, 2)`` detected joint positions (pixels).
@@ -550,10 +556,15 @@ def manual_steps(truth: Truth | Linkage) -> int:
 
 
 def user_effort_ratio(steps: int, truth: Truth | Linkage) -> float:
-    """Eq. 10: correction steps over the steps of manual model creation, capped at 1.
+    """Eq. 10: correction steps over the steps of manual model creation, **capped at 1**.
 
-    The cap reads the paper's premise literally: the worst recognizer leaves the user to build
-    the model by hand (ratio 1); a user facing a worse solution would discard it and do that.
+    ``min(steps, manual) / manual`` with ``manual = manual_steps(truth)`` (one add per true joint
+    and edge). The cap reads the paper's premise literally: the worst recognizer leaves the user
+    to build the model by hand (ratio 1); a user facing a worse solution (more steps than
+    ``manual``) would discard it and do that. An empty truth gives 0 when no step is needed, else 1.
+
+    Returns:
+        A float in [0, 1].
     """
     manual = manual_steps(truth)
     if manual == 0:
