@@ -82,8 +82,9 @@ def test_image_modes_load_as_grey(tmp_path, mode):
     assert g[7, 7] < 0.05 and g[0, 0] > 0.95
 
 
-@pytest.mark.skipif(not REALWORLD.is_dir(), reason="../shared/realworld is not beside this checkout")
 def test_realworld_dataset_loads():
+    # CI always has it: a missing folder is a failure, not a skip that would hide it
+    assert REALWORLD.is_dir(), f"{REALWORLD} (../shared/realworld beside this checkout) is missing"
     samples = load_dataset(REALWORLD, check_images=True)
     assert len(samples) == 26
     assert sum(len(s.label.joints) for s in samples) == 150
@@ -101,3 +102,25 @@ def test_labelme_import(tmp_path):
     label = import_labelme(p)
     assert label.edges == ((0, 2), (1, 2))
     assert label.ground == (1,)
+
+
+@pytest.mark.parametrize("shapes, message", [
+    ([1, 2], "shape 0 is not a JSON object"),
+    ([{"shape_type": "point", "points": [["a", 1]]}], "shape 0's 'points' must be a list of \\[x, y\\] pairs"),
+    ([{"shape_type": "point", "points": [[1, 1]]}, {"shape_type": "line", "points": [[1, 1], "x"]}],
+     "shape 1's 'points'"),
+])
+def test_malformed_labelme_is_one_line(tmp_path, shapes, message):
+    p = tmp_path / "lm.json"
+    p.write_text(json.dumps({"shapes": shapes, "imagePath": "a.png", "imageWidth": 200, "imageHeight": 100}))
+    with pytest.raises(LinknetError, match=f"lm.json: {message}"):
+        import_labelme(p)
+
+
+def test_labelme_flags_of_any_type(tmp_path):
+    shapes = [{"label": "j", "shape_type": "point", "points": [[10, 10]], "flags": None},
+              {"label": "j", "shape_type": "point", "points": [[90, 10]], "flags": ["ground"]},
+              {"label": "j", "shape_type": "point", "points": [[50, 50]], "flags": {"ground": True}}]
+    p = tmp_path / "lm.json"
+    p.write_text(json.dumps({"shapes": shapes, "imagePath": "a.png", "imageWidth": 200, "imageHeight": 100}))
+    assert import_labelme(p).ground == (2,)

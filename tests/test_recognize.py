@@ -109,10 +109,16 @@ def test_resized_copies_map_back_to_input_pixels(tmp_path, drawing, size):
 def test_too_small_or_thin_images_are_refused(tmp_path):
     Image.new("L", (20, 20), 255).save(tmp_path / "tiny.png")
     Image.new("L", (5000, 200), 255).save(tmp_path / "strip.png")
+    Image.new("L", (2000, 100), 255).save(tmp_path / "thin.png")
     with pytest.raises(LinknetError, match="tiny.png: image is 20 x 20"):
         prepare_image(tmp_path / "tiny.png")
     with pytest.raises(LinknetError, match="strip.png: image is 5000 x 200: at working scale \\(800 x 32\\)"):
         prepare_image(tmp_path / "strip.png")
+    with pytest.raises(LinknetError, match="thin.png: image is 2000 x 100: at working scale \\(800 x 40\\)"):
+        prepare_image(tmp_path / "thin.png")
+    # an aspect of 12.5 still holds a 64 px detector window
+    Image.new("L", (2000, 160), 255).save(tmp_path / "long.png")
+    assert prepare_image(tmp_path / "long.png").grey.shape == (64, 800)
 
 
 def test_optimizer_settings_change_and_are_validated():
