@@ -162,3 +162,23 @@ def test_pylinkage_moves_a_six_bar_on_linknet_branch():
     # every pylinkage pose is one of linknet's poses: the same motion on the same assembly branch
     nearest = np.abs(poses[:, None] - motion.positions[None]).max(axis=(2, 3)).min(axis=1)
     assert nearest.max() < 1e-6 * lk.link_lengths().min()
+
+
+def test_outputs_never_overwrite_the_json_or_its_image(tmp_path):
+    """The GIF and CSV are checked against the recognition file and the picture drawn under the
+    motion (a GIF input recognized beside its JSON) before anything is simulated or written."""
+    rec = _write_recognition(tmp_path, CRANK_ROCKER)
+    data = json.loads(rec.read_text())
+    data["image"] = "m.gif"  # recognize was given a GIF: the default NAME.gif is the input
+    rec.write_text(json.dumps(data))
+    Image.new("RGB", (800, 600), (250, 0, 0)).save(tmp_path / "m.gif")
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    for gif, fault in ((tmp_path / "m.gif", "m.gif: the output .* would overwrite this input"),
+                       (rec, "m.json: the output .* would overwrite this input"),
+                       (tmp_path / "x.csv", "x.csv: would be written twice"),
+                       (tmp_path, "is a folder, cannot write a file there")):
+        with pytest.raises(LinknetError, match=fault):
+            animate_file(rec, gif)
+    with pytest.raises(LinknetError, match="would overwrite this input"):
+        animate_linkage(CRANK_ROCKER, np.zeros((600, 800, 3), np.uint8), tmp_path / "m.gif", source=tmp_path / "m.gif")
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
