@@ -11,7 +11,6 @@ from PIL import Image
 from linknet.errors import LinknetError
 from linknet.fileio import load_grey
 from linknet.interface.recognize import (
-    MODELS_DIR,
     PreparedImage,
     load_default_model,
     prepare_image,
@@ -19,9 +18,6 @@ from linknet.interface.recognize import (
     shipped_checkpoint,
     with_optimizer,
 )
-
-TEXTBOOK = MODELS_DIR / "textbook.pt"
-SKETCH = MODELS_DIR / "sketch.pt"
 
 
 def _drawing(seed=0, family="fourbar-crank-rocker", style="capsule_classic"):
@@ -147,13 +143,16 @@ def test_unknown_style_and_missing_shipped_model(monkeypatch, tmp_path):
 
 
 # --------------------------------------------------------------------------- the shipped models
-# They run once linknet/models/{textbook,sketch}.pt are committed (train.py with the configs).
+# linknet/models/{textbook,sketch}.pt are always committed: a missing one fails (never skips).
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "linknet" / "examples"
 
 
-def _shipped(path: Path):
-    return pytest.mark.skipif(not path.exists(), reason=f"{path.name} is not shipped yet")
+def _shipped_model(style: str):
+    path = shipped_checkpoint(style)
+    assert path.is_file(), (f"{path} is not shipped: train it with 'python train.py --config "
+                            f"configs/{style}.yaml' and commit it")
+    return load_default_model(style)
 
 
 def _generated(family: str, seed: int, style: str):
@@ -173,8 +172,7 @@ def _correct_rank(solutions, linkage, width=800, height=600):
     return next((k for k, s in enumerate(solutions, 1) if solution_correct(s.linkage, linkage, radius)), None)
 
 
-@pytest.mark.parametrize("name,style", [pytest.param("fourbar", "textbook", marks=_shipped(TEXTBOOK)),
-                                        pytest.param("sketch", "sketch", marks=_shipped(SKETCH))])
+@pytest.mark.parametrize("name,style", [("fourbar", "textbook"), ("sketch", "sketch")])
 def test_shipped_model_recognizes_its_bundled_example(tmp_path, name, style):
     from test_animate import assert_moves_rigidly
 
@@ -182,13 +180,17 @@ def test_shipped_model_recognizes_its_bundled_example(tmp_path, name, style):
     from linknet.mechanics.kinematics import simulate
 
     label = read_label(EXAMPLES / "labels" / f"{name}.json")
-    result = recognize_file(load_default_model(style), EXAMPLES / f"{name}.png", tmp_path)
+    result = recognize_file(_shipped_model(style), EXAMPLES / f"{name}.png", tmp_path)
     assert _correct_rank(result.solutions, label.linkage) == 1
-    assert len(result.data["solutions"]) >= 5 or len(result.solutions) == len(result.data["solutions"])
+    # every distinct solution of the final Pareto set is written, best first: here more than
+    # SPEC's "at least the top 5"
+    written = json.loads(result.json_path.read_text())["solutions"]
+    assert [s["rank"] for s in written] == list(range(1, len(result.solutions) + 1))
+    assert len(written) >= 5
+    assert np.allclose(written[0]["joints"], result.top.linkage.joints)
     assert_moves_rigidly(simulate(result.top.linkage))
 
 
-@_shipped(TEXTBOOK)
 def test_shipped_model_joints_land_on_resized_copies(tmp_path):
     """The JSON's joints are the input's pixels: candidates found on a 2.5x and a 0.6x copy of a
     generated figure match its joints scaled (within 2 % of the copy's diagonal)."""
@@ -196,7 +198,7 @@ def test_shipped_model_joints_land_on_resized_copies(tmp_path):
     from linknet.interface.recognize import candidates_to_input
     from linknet.pipeline import candidates
 
-    model = load_default_model("textbook")
+    model = _shipped_model("textbook")
     _, r = _generated("fourbar-crank-rocker", 3, "capsule_classic")
     for f in (2.5, 0.6):
         w, h = round(800 * f), round(600 * f)
@@ -208,14 +210,12 @@ def test_shipped_model_joints_land_on_resized_copies(tmp_path):
         assert solvable(cands, truth, match_radius(w, h)), f
 
 
-@_shipped(TEXTBOOK)
 def test_shipped_model_finds_nothing_on_a_blank_page(tmp_path):
     Image.new("RGB", (1000, 700), (250, 248, 240)).save(tmp_path / "blank.png")
     with pytest.raises(LinknetError, match="blank.png: no linkage found"):
-        recognize_file(load_default_model("textbook"), tmp_path / "blank.png", tmp_path / "out")
+        recognize_file(_shipped_model("textbook"), tmp_path / "blank.png", tmp_path / "out")
 
 
-@_shipped(TEXTBOOK)
 @pytest.mark.parametrize("family,seed", [("watt1", 0), ("jansen", 0)])
 def test_shipped_model_on_a_six_bar_and_a_jansen_leg(tmp_path, family, seed):
     """Recognized, then simulated. The recognizer does not always find these (the measured rates
@@ -228,7 +228,7 @@ def test_shipped_model_on_a_six_bar_and_a_jansen_leg(tmp_path, family, seed):
 
     mech, r = _generated(family, seed, "capsule_classic")
     Image.fromarray(r.image).save(tmp_path / f"{family}.png")
-    model = with_optimizer(load_default_model("textbook"), {"runs": 1})  # not about accuracy
+    model = with_optimizer(_shipped_model("textbook"), {"runs": 1})  # not about accuracy
     result = recognize_file(model, tmp_path / f"{family}.png", tmp_path / "out")
     assert result.solutions and json.loads(result.json_path.read_text())["solutions"]
     rank = _correct_rank(result.solutions, r.linkage)
