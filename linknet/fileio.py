@@ -149,6 +149,8 @@ def read_json(path: str | os.PathLike) -> Any:
         raise LinknetError(f"not valid JSON ({e})", path) from None
     except IsADirectoryError:
         raise LinknetError("is a folder, expected a JSON file", path) from None
+    except OSError as e:
+        raise LinknetError(f"cannot read ({_reason(e)})", path) from None
 
 
 def save_image(path: str | os.PathLike, image: Image.Image | np.ndarray, **kwargs) -> Path:

@@ -158,8 +158,8 @@ def _cmd_animate(args) -> int:
     gifs = [Path(args.out) if args.out else Path(path).with_suffix(".gif") for path in args.files]
     check_outputs([(o, f) for f, gif in zip(args.files, gifs) for o in (gif, gif.with_suffix(".csv"))],
                   [*args.files, *([args.image] if args.image else [])])
-    for gif in gifs:
-        ensure_dir(gif.parent)
+    if args.out:  # the default NAME.gif lies beside its JSON, in a folder that exists where the JSON does
+        ensure_dir(Path(args.out).parent)
     failed = 0
     for path, out in zip(args.files, gifs):
         try:
