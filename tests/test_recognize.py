@@ -218,19 +218,24 @@ def test_shipped_model_finds_nothing_on_a_blank_page(tmp_path):
 
 @pytest.mark.parametrize("family,seed", [("watt1", 0), ("jansen", 0)])
 def test_shipped_model_on_a_six_bar_and_a_jansen_leg(tmp_path, family, seed):
-    """Recognized, then simulated. The recognizer does not always find these (the measured rates
-    are in the issue's report), so the motion is tested on the true mechanism where it is among
-    the solutions, and on the labelled one where it is not: either way every bar keeps its length
-    over the whole motion."""
+    """Recognized, then simulated: what is tested is the recognizer's own answer. The truth is
+    not always among the solutions (the measured rates are in the issue's report), so it is not
+    asserted; but the top solution is feasible (one degree of freedom, the optimizer's constraint
+    objective at 1) and moves with every bar keeping its length, and so does the recognized copy
+    of the true mechanism wherever it is found."""
     from test_animate import assert_moves_rigidly
 
     from linknet.mechanics.kinematics import simulate
 
-    mech, r = _generated(family, seed, "capsule_classic")
+    _, r = _generated(family, seed, "capsule_classic")
     Image.fromarray(r.image).save(tmp_path / f"{family}.png")
     model = with_optimizer(_shipped_model("textbook"), {"runs": 1})  # not about accuracy
     result = recognize_file(model, tmp_path / f"{family}.png", tmp_path / "out")
-    assert result.solutions and json.loads(result.json_path.read_text())["solutions"]
+    written = json.loads(result.json_path.read_text())["solutions"]
+    assert len(written) == len(result.solutions) >= 1
+    top = result.top
+    assert top.feasible and written[0]["feasible"] and top.linkage.mobility() == 1, top.objectives
+    assert_moves_rigidly(simulate(top.linkage, steps=180))
     rank = _correct_rank(result.solutions, r.linkage)
-    linkage = result.solutions[rank - 1].linkage if rank else r.linkage
-    assert_moves_rigidly(simulate(linkage, steps=180))
+    if rank is not None and rank != 1:
+        assert_moves_rigidly(simulate(result.solutions[rank - 1].linkage, steps=180))
