@@ -20,7 +20,7 @@ from linknet.errors import LinknetError
 from linknet.evaluation.metrics import match_radius, scoring_truth
 from linknet.evaluation.protocol import body_record, detection_summary, joint_record
 from linknet.evaluation.report import add_pr_curve
-from linknet.fileio import load_grey
+from linknet.fileio import ensure_dir, load_grey
 from linknet.pipeline import candidates, save_model, train
 
 
@@ -92,8 +92,7 @@ def run_training(config: Config, progress: bool = False) -> dict:
 
     if config.train.threads:
         torch.set_num_threads(config.train.threads)
-    out = Path(config.train.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = ensure_dir(config.train.out)
     save_config(out / "config.yaml", config)
     train_samples, val_samples = load_training_data(config, progress=progress)
     images = [load_grey(s.image_path) for s in train_samples]

@@ -9,6 +9,7 @@ from bench.bench_optimize import above_average_evidence, evidence_of, noisy_cand
 
 from linknet.candidates import OBJECTIVE_NAMES, Candidates
 from linknet.config import OptimizerConfig
+from linknet.mechanics.generator import FAMILIES, random_mechanism
 from linknet.mechanics.linkage import Linkage
 from linknet.structure.constraints import graph_theoretic_constraints
 from linknet.structure.optimize import (
@@ -288,12 +289,10 @@ def test_true_mechanisms_are_groundable_and_a_missing_plate_edge_is_not():
     for name, make in MECHANISMS.items():
         lk = make()
         assert groundable(lk.num_joints, lk.bodies), name
-    mech = pytest.importorskip("linknet.mechanics.generator")
-    if hasattr(mech, "random_mechanism"):
-        rng = np.random.default_rng(3)
-        for family in mech.FAMILIES:
-            lk = mech.random_mechanism(rng, family=family).linkage
-            assert groundable(lk.num_joints, lk.bodies), family
+    rng = np.random.default_rng(3)
+    for family in FAMILIES:
+        lk = random_mechanism(rng, family=family).linkage
+        assert groundable(lk.num_joints, lk.bodies), family
     watt = MECHANISMS["watt"]()
     broken = Linkage(watt.joints, [e for e in watt.edges if e != (1, 4)], watt.ground)
     assert graph_theoretic_constraints(broken.num_joints, broken.edges).all()
