@@ -369,3 +369,25 @@ def test_body_prior_reaches_the_ordering():
     assert _described(a.solutions) == _described(b.solutions)  # SMALL keeps the default
     ev = front_evidence(StructureProblem(c), np.ones((1, len(c.edges)), bool), 0.0)
     assert hypothesis_log_posterior(ev).tolist() == hypothesis_log_likelihood(ev).tolist()
+
+
+def test_front_crowding_is_pymoo_crowding_bit_for_bit():
+    # all fronts at once must give exactly pymoo's per-front values: ties, duplicate rows,
+    # constant objectives, signed zeros and fronts of one to three points included
+    from pymoo.operators.survival.rank_and_crowding.metrics import get_crowding_function
+
+    from linknet.structure.optimize import front_crowding
+
+    cd = get_crowding_function("cd")
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        sizes = rng.integers(1, 30, rng.integers(1, 10))
+        fronts = []
+        for size in sizes:
+            G = rng.integers(0, 3, (size, 5)) * 0.5 if rng.random() < 0.5 else rng.random((size, 5))
+            G = G[rng.integers(0, size, size)] if rng.random() < 0.3 else G
+            G[:, rng.integers(5)] = -0.0 if rng.random() < 0.3 else G[:, 0]
+            fronts.append(G)
+        got = front_crowding(np.concatenate(fronts), np.repeat(np.arange(len(sizes)), sizes))
+        want = np.concatenate([cd.do(G, n_remove=0) for G in fronts])
+        assert got.tobytes() == want.tobytes()

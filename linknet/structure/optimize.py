@@ -45,7 +45,6 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Callable
 
 import numpy as np
-from pymoo.operators.survival.rank_and_crowding.metrics import get_crowding_function
 from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 from pymoo.util.randomized_argsort import randomized_argsort
 
@@ -169,7 +168,7 @@ class StructureProblem:
         sub = Phenotype(ph.joint_on[first], ph.joint_used[first], ph.edge_present[first])
         F = self._objectives(sub)[inverse.ravel()]
         bounds = np.cumsum([0] + sizes)
-        distinct = [len(np.unique(inverse[a:b])) for a, b in zip(bounds[:-1], bounds[1:])]
+        distinct = [_count_distinct(inverse[a:b], len(first)) for a, b in zip(bounds[:-1], bounds[1:])]
         return [F[a:b] for a, b in zip(bounds[:-1], bounds[1:])], distinct
 
     def _objectives(self, ph: Phenotype) -> np.ndarray:
@@ -198,6 +197,14 @@ class StructureProblem:
         adjacency[:, e[:, 0], e[:, 1]] = ph.edge_present
         adjacency[:, e[:, 1], e[:, 0]] = ph.edge_present
         return self.graph(ph.joint_used, ph.edge_present, adjacency)
+
+
+def _count_distinct(labels: np.ndarray, n_labels: int) -> int:
+    """How many distinct values ``labels`` (in ``range(n_labels)``) holds (``np.unique``'s count
+    without its sort)."""
+    seen = np.zeros(n_labels, bool)
+    seen[labels.ravel()] = True
+    return int(seen.sum())
 
 
 def unique_rows(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -256,30 +263,72 @@ def rank_and_crowding(F: np.ndarray, n_survive: int, rng: np.random.Generator):
     Returns ``(survivors, rank, crowding)``: indices into ``F`` and the front rank and crowding
     distance of each survivor, as ``pymoo``'s ``RankAndCrowding`` assigns them (the last front is
     cut by crowding distance with random ties). Equal objective vectors share a front, so only
-    the distinct vectors are sorted.
+    the distinct vectors are sorted; the crowding distances of all the fronts that survive (every
+    survivor's is needed by the tournaments) are computed at once by :func:`front_crowding`.
     """
-    crowding_fn = get_crowding_function("cd")
     first, inverse = unique_rows(F)
     _, distinct_rank = NonDominatedSorting().do(F[first], return_rank=True)
     rank_all = distinct_rank[inverse]
     by_rank = np.argsort(rank_all, kind="stable")
-    bounds = np.searchsorted(rank_all[by_rank], np.arange(rank_all.max() + 2))
-    survivors, ranks, crowd = [], [], []
-    count = 0
-    for k in range(len(bounds) - 1):
-        front = by_rank[bounds[k]:bounds[k + 1]]
-        cd = crowding_fn.do(F[front], n_remove=0)
-        if count + len(front) > n_survive:
-            keep = randomized_argsort(cd, method="numpy", order="descending",
-                                      random_state=rng)[:n_survive - count]
-            front, cd = front[keep], cd[keep]
-        survivors.append(front)
-        ranks.append(np.full(len(front), k))
-        crowd.append(cd)
-        count += len(front)
-        if count >= n_survive:
-            break
-    return np.concatenate(survivors), np.concatenate(ranks), np.concatenate(crowd)
+    sorted_rank = rank_all[by_rank]
+    bounds = np.searchsorted(sorted_rank, np.arange(sorted_rank[-1] + 2))
+    # the last front needed: the first whose end reaches n_survive
+    last = min(int(np.searchsorted(bounds[1:], n_survive)), len(bounds) - 2)
+    start, end = bounds[last], bounds[last + 1]
+    survivors, ranks = by_rank[:end], sorted_rank[:end]
+    crowd = front_crowding(F[survivors], ranks)
+    if end > n_survive:
+        keep = start + randomized_argsort(crowd[start:], method="numpy", order="descending",
+                                          random_state=rng)[:n_survive - start]
+        cut = np.concatenate([np.arange(start), keep])
+        survivors, ranks, crowd = survivors[cut], ranks[cut], crowd[cut]
+    return survivors, ranks, crowd
+
+
+def front_crowding(F: np.ndarray, front: np.ndarray) -> np.ndarray:
+    """Crowding distance of each point within its front, all fronts in one pass.
+
+    Bit for bit pymoo's ``calc_crowding_distance`` applied to each front alone (the same
+    operations in the same order): per objective the front is sorted stably, each point's gaps
+    to its neighbours are divided by the front's range (a boundary point's outer gap is
+    infinite, a constant objective contributes 0), and the gaps are summed over the objectives
+    and divided by their number. Fronts of at most two points get infinity, as in pymoo.
+
+    Shape: ``F`` ``(P, M)``, ``front`` ``(P,)`` the front of each row, non-decreasing; returns
+    ``(P,)``.
+    """
+    F = np.asarray(F, np.float64)
+    n, m = F.shape
+    if n == 0:
+        return np.zeros(0)
+    is_first = np.ones(n, bool)
+    is_first[1:] = front[1:] != front[:-1]
+    is_last = np.ones(n, bool)
+    is_last[:-1] = is_first[1:]
+    starts = np.flatnonzero(is_first)
+    sizes = np.diff(np.append(starts, n))
+    segment = np.cumsum(is_first) - 1
+    seg_start, seg_end = starts[segment], (starts + sizes - 1)[segment]
+    to_last, to_next = np.empty((n, m)), np.empty((n, m))
+    with np.errstate(invalid="ignore"):
+        for k in range(m):
+            # stable within each front, as pymoo's mergesort of the front alone
+            order = np.lexsort((F[:, k], front))
+            v = F[order, k]
+            gap = np.empty(n + 1)
+            gap[1:-1] = v[1:] - v[:-1]
+            gap[0] = gap[-1] = np.inf
+            last, nxt = gap[:-1].copy(), gap[1:].copy()
+            last[is_first], nxt[is_last] = np.inf, np.inf
+            norm = v[seg_end] - v[seg_start]
+            norm[norm == 0] = np.nan
+            last, nxt = last / norm, nxt / norm
+            last[np.isnan(last)] = 0.0
+            nxt[np.isnan(nxt)] = 0.0
+            to_last[order, k], to_next[order, k] = last, nxt
+    cd = np.sum(to_last + to_next, axis=1) / m
+    cd[sizes[segment] <= 2] = np.inf
+    return cd
 
 
 def tournament_winners(rank: np.ndarray, crowding: np.ndarray, contestants: np.ndarray,
