@@ -228,3 +228,43 @@ def test_shipped_model_on_a_six_bar_and_a_jansen_leg(tmp_path, family, seed):
     rank = _correct_rank(result.solutions, r.linkage)
     linkage = result.solutions[rank - 1].linkage if rank else r.linkage
     assert_moves_rigidly(simulate(linkage, steps=180))
+
+
+@pytest.fixture(scope="module")
+def tiny_model_and_figures(tmp_path_factory):
+    """A small model trained on three generated figures (joint SVM, unsupervised bodies, a short
+    optimizer), the three figures saved as PNG, and one path that is no image."""
+    from linknet.config import load_config
+    from linknet.data.datasets import make_sample
+    from linknet.data.labels import Label
+    from linknet.pipeline import train
+
+    cfg = load_config(overrides={"joints.epochs": 5, "joints.hard_negative_rounds": 0, "bodies.method": "dg",
+                                 "optimizer.runs": 1, "optimizer.population_factor": 10,
+                                 "optimizer.generations": 5})
+    folder = tmp_path_factory.mktemp("figures")
+    greys, labels, paths = [], [], []
+    for i in range(3):
+        r, _ = make_sample("textbook", i, "capsule_classic", cfg, 0)
+        paths.append(folder / f"figure{i}.png")
+        Image.fromarray(r.image).save(paths[-1])
+        greys.append(load_grey(paths[-1]))
+        labels.append(Label(image=paths[-1].name, width=800, height=600, linkage=r.linkage,
+                            extra_points=r.extra_points))
+    return train(greys, labels, cfg), paths + [folder / "missing.png"]
+
+
+def test_parallel_workers_write_what_the_serial_path_writes(tmp_path, tiny_model_and_figures):
+    from linknet.interface.recognize import recognize_files
+
+    model, paths = tiny_model_and_figures
+    outputs = {}
+    for workers in (1, 3):
+        results = list(recognize_files(model, paths, tmp_path / str(workers), workers=workers))
+        assert [p for p, _ in results] == [str(p) for p in paths]  # input order
+        bad = results[-1][1]  # one bad file names itself and the others still go on
+        assert isinstance(bad, LinknetError) and str(bad).startswith(str(paths[-1]))
+        assert all(not isinstance(r, LinknetError) for _, r in results[:-1])
+        outputs[workers] = [(tmp_path / str(workers) / f"{p.stem}{ext}").read_bytes()
+                            for p in paths[:-1] for ext in (".json", ".png")]
+    assert outputs[1] == outputs[3]

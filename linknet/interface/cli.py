@@ -71,7 +71,7 @@ def _recognize_settings(items: list[str]) -> dict:
 def _cmd_recognize(args) -> int:
     from tqdm import tqdm
 
-    from linknet.interface.recognize import load_default_model, recognize_file, with_optimizer
+    from linknet.interface.recognize import load_default_model, recognize_files, with_optimizer
     from linknet.mechanics.animate import animate_linkage, parse_crank
     from linknet.pipeline import load_model
 
@@ -81,19 +81,14 @@ def _cmd_recognize(args) -> int:
     model = with_optimizer(model, settings)
     out = Path(args.out)
     failed = 0
-    taken: dict[str, str] = {}
+    results = recognize_files(model, args.images, out, seed=args.seed)
     # a bar only for several images on a terminal (tqdm's disable=None)
-    for path in tqdm(args.images, desc="recognize", unit="image", disable=None if len(args.images) > 1 else True):
+    for path, result in tqdm(results, total=len(args.images), desc="recognize", unit="image",
+                             disable=None if len(args.images) > 1 else True):
         name = Path(path).stem
-        try:
-            if name in taken:
-                raise LinknetError(f"its output name {name!r} is taken by {taken[name]} in this call "
-                                   "(rename one of them)", path)
-            taken[name] = path
-            result = recognize_file(model, path, out, seed=args.seed)
-        except LinknetError as e:
+        if isinstance(result, LinknetError):
             failed += 1
-            tqdm.write(f"linknet: error: {e}", file=sys.stderr)
+            tqdm.write(f"linknet: error: {result}", file=sys.stderr)
             continue
         top = result.top.linkage
         tqdm.write(f"{path}: {top.num_joints} joints, {len(top.bodies)} bodies, ground {list(top.ground)}, "

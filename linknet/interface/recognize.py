@@ -11,11 +11,13 @@ whatever its size. One bad file never stops the others: :func:`recognize_file` r
 from __future__ import annotations
 
 import dataclasses
+import multiprocessing
 import os
 import time
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 from PIL import Image
@@ -218,3 +220,93 @@ def recognize_file(model, path: str | os.PathLike, out_dir: str | os.PathLike, s
     json_path = atomic_write_json(out_dir / f"{name}.json", data)
     png_path = save_image(out_dir / f"{name}.png", overlay(prep.rgb, cands, solutions[0].linkage))
     return RecognizedImage(json_path, png_path, data, prep, cands, solutions, time.perf_counter() - t0)
+
+
+def default_workers(count: int) -> int:
+    """Worker processes for ``count`` images: one per core this process may use, at most one
+    per image."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    return max(1, min(cores, count))
+
+
+def recognize_files(model, paths, out_dir: str | os.PathLike, seed: int = 0,
+                    max_solutions: int | None = None,
+                    workers: int | None = None) -> Iterator[tuple[str, RecognizedImage | LinknetError]]:
+    """:func:`recognize_file` for each image, in parallel worker processes.
+
+    Yields ``(path, result)`` in input order as each image is done; ``result`` is the
+    :class:`RecognizedImage`, or the :class:`LinknetError` naming the file when the image was bad
+    (the others go on). An image whose output name (its stem) an earlier image of the call took
+    is that error too. Each image's outputs equal those of :func:`recognize_file` alone: the
+    workers run the same code on the same model, and each image's solutions depend only on it
+    and ``seed``.
+
+    Args:
+        model: a :class:`linknet.pipeline.Model` or the path of a checkpoint (loaded once by
+            each worker, or once here when the images are recognized in this process).
+        paths: the image files.
+        out_dir: where each image's two files go.
+        seed, max_solutions: as for :func:`recognize_file`.
+        workers: processes (default :func:`default_workers`); 1 recognizes the images here, one
+            after another. Each worker uses one torch thread: the images, not the convolutions,
+            share the cores.
+    """
+    paths = [os.fspath(p) for p in paths]
+    taken: dict[str, str] = {}
+    jobs, clashes = [], {}
+    for i, path in enumerate(paths):
+        name = Path(path).stem
+        if name in taken:
+            clashes[i] = LinknetError(f"its output name {name!r} is taken by {taken[name]} in this call "
+                                      "(rename one of them)", path)
+        else:
+            taken[name] = path
+            jobs.append((i, path))
+    workers = default_workers(len(jobs)) if workers is None else max(1, min(int(workers), len(jobs)))
+    if workers <= 1:
+        if isinstance(model, (str, os.PathLike)):
+            model = load_model(model)
+        results = (_recognize_job(model, path, out_dir, seed, max_solutions) for _, path in jobs)
+        pool = None
+    else:
+        # fork where there is one: the workers inherit the loaded model (and the start-up) instead
+        # of importing linknet and torch again; the parent has run no torch threads to inherit
+        methods = multiprocessing.get_all_start_methods()
+        context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+        pool = context.Pool(workers, initializer=_worker_start, initargs=(model,))
+        results = pool.imap(_worker_job, [(path, os.fspath(out_dir), seed, max_solutions) for _, path in jobs])
+    # the pool starts here, not at the first result: before the caller starts any thread
+    return _in_order(paths, clashes, results, pool)
+
+
+def _in_order(paths, clashes, results, pool):
+    try:
+        done = iter(results)
+        for i, path in enumerate(paths):
+            yield path, clashes[i] if i in clashes else next(done)
+    finally:
+        if pool is not None:
+            pool.terminate()
+            pool.join()
+
+
+def _recognize_job(model, path, out_dir, seed, max_solutions):
+    try:
+        return recognize_file(model, path, out_dir, seed=seed, max_solutions=max_solutions)
+    except LinknetError as e:
+        return e
+
+
+_WORKER_MODEL = None
+
+
+def _worker_start(model) -> None:
+    global _WORKER_MODEL
+    import torch
+
+    torch.set_num_threads(1)
+    _WORKER_MODEL = load_model(model) if isinstance(model, (str, os.PathLike)) else model
+
+
+def _worker_job(job):
+    return _recognize_job(_WORKER_MODEL, *job)
