@@ -391,3 +391,22 @@ def test_front_crowding_is_pymoo_crowding_bit_for_bit():
         got = front_crowding(np.concatenate(fronts), np.repeat(np.arange(len(sizes)), sizes))
         want = np.concatenate([cd.do(G, n_remove=0) for G in fronts])
         assert got.tobytes() == want.tobytes()
+
+
+def test_equal_rows_groups_as_unique_rows(monkeypatch):
+    from linknet.structure import optimize as opt
+
+    rng = np.random.default_rng(1)
+
+    def partition(first, inverse):
+        return sorted(tuple(np.flatnonzero(inverse == g)) for g in range(len(first)))
+
+    for A in (rng.random((300, 40)) < 0.5, rng.random((300, 70)) < 0.97,
+              np.round(rng.random((300, 5)), 1), np.where(rng.random((300, 5)) < 0.5, -0.0, 0.0)):
+        A = A[rng.integers(0, len(A), len(A))]  # duplicate rows
+        want = opt.unique_rows(A)
+        for hash_words in (opt._ROW_HASH, np.zeros(5, np.uint64)):  # zeros: every row collides
+            monkeypatch.setattr(opt, "_ROW_HASH", hash_words)
+            first, inverse = opt.equal_rows(A)
+            assert partition(first, inverse) == partition(*want)
+            assert np.all(first == [np.flatnonzero(inverse == g)[0] for g in range(len(first))])

@@ -214,11 +214,7 @@ def unique_rows(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     64-bit words first; rows are sorted with ``lexsort`` on their columns, which is far faster
     than numpy's ``unique(axis=0)`` on byte strings.
     """
-    if A.dtype == bool:
-        packed = np.packbits(A, axis=1)
-        words = np.zeros((len(packed), -(-packed.shape[1] // 8) * 8), np.uint8)
-        words[:, :packed.shape[1]] = packed
-        A = words.view(np.uint64)
+    A = _row_words(A)
     if len(A) == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
     # one key: a stable argsort is the same permutation as lexsort, and faster
@@ -226,8 +222,56 @@ def unique_rows(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     s = A[order]
     new = np.ones(len(A), bool)
     new[1:] = np.any(s[1:] != s[:-1], axis=1)
+    return _groups(order, new)
+
+
+def equal_rows(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(first, inverse)`` grouping the equal rows of a 2-D bool or float array, as
+    :func:`unique_rows` does, but the groups in no particular order: ``first[g]`` is the earliest
+    row of group g and ``A[first][inverse] == A``.
+
+    Each row is hashed to one word (float rows by their bits, ``-0.0`` as ``0.0``), the words are
+    sorted, and the grouping is checked row by row; where two different rows share a hash it
+    falls back to :func:`unique_rows`, so the groups are always exact.
+    """
+    if A.dtype == np.float64:
+        W = np.ascontiguousarray(A + 0.0).view(np.uint64)  # + 0.0: the two zeros are equal rows
+    else:
+        W = _row_words(A)
+    if len(W) == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    h = W[:, 0] * _ROW_HASH[0]
+    for k in range(1, W.shape[1]):
+        h = (h ^ (W[:, k] * _ROW_HASH[k % len(_ROW_HASH)])) * _ROW_HASH[-1]
+    order = np.argsort(h, kind="stable")  # stable: each group's first row is its earliest
+    hs = h[order]
+    new = np.ones(len(h), bool)
+    new[1:] = hs[1:] != hs[:-1]
+    first, inverse = _groups(order, new)
+    if not np.array_equal(W[first][inverse], W):
+        first, inverse = unique_rows(A)
+    return first, inverse
+
+
+# odd multipliers of the row hash of equal_rows (fixed: the grouping never depends on them)
+_ROW_HASH = np.array([0x9E3779B97F4A7C15, 0xC2B2AE3D27D4EB4F, 0x165667B19E3779F9,
+                      0xD6E8FEB86659FD93, 0xFF51AFD7ED558CCD], np.uint64)
+
+
+def _row_words(A: np.ndarray) -> np.ndarray:
+    # bool rows packed into 64-bit words
+    if A.dtype != bool:
+        return A
+    packed = np.packbits(A, axis=1)
+    words = np.zeros((len(packed), -(-packed.shape[1] // 8) * 8), np.uint8)
+    words[:, :packed.shape[1]] = packed
+    return words.view(np.uint64)
+
+
+def _groups(order: np.ndarray, new: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    # (first, inverse) from a sort order and where in it each new group starts
     group = np.cumsum(new) - 1
-    inverse = np.empty(len(A), np.int64)
+    inverse = np.empty(len(order), np.int64)
     inverse[order] = group
     return order[new], inverse
 
@@ -266,7 +310,7 @@ def rank_and_crowding(F: np.ndarray, n_survive: int, rng: np.random.Generator):
     the distinct vectors are sorted; the crowding distances of all the fronts that survive (every
     survivor's is needed by the tournaments) are computed at once by :func:`front_crowding`.
     """
-    first, inverse = unique_rows(F)
+    first, inverse = equal_rows(F)
     _, distinct_rank = NonDominatedSorting().do(F[first], return_rank=True)
     rank_all = distinct_rank[inverse]
     by_rank = np.argsort(rank_all, kind="stable")
@@ -309,24 +353,29 @@ def front_crowding(F: np.ndarray, front: np.ndarray) -> np.ndarray:
     sizes = np.diff(np.append(starts, n))
     segment = np.cumsum(is_first) - 1
     seg_start, seg_end = starts[segment], (starts + sizes - 1)[segment]
-    to_last, to_next = np.empty((n, m)), np.empty((n, m))
+    # one objective a row (contiguous sorts); per objective a stable sort by value, then a stable
+    # sort by front: pymoo's stable sort of each front alone (int16 fronts sort by radix)
+    FT = np.ascontiguousarray(F.T)
+    by_value = np.argsort(FT, axis=1, kind="stable")
+    small = front.astype(np.int16) if front[-1] < 2**15 else front
+    order = np.take_along_axis(by_value, np.argsort(small[by_value], axis=1, kind="stable"), axis=1)
+    v = np.take_along_axis(FT, order, axis=1)
+    gap = np.empty((m, n + 1))
+    gap[:, 1:-1] = v[:, 1:] - v[:, :-1]
+    gap[:, 0] = gap[:, -1] = np.inf
+    last, nxt = gap[:, :-1].copy(), gap[:, 1:].copy()
+    last[:, is_first], nxt[:, is_last] = np.inf, np.inf
+    norm = v[:, seg_end] - v[:, seg_start]
+    norm[norm == 0] = np.nan
     with np.errstate(invalid="ignore"):
-        for k in range(m):
-            # stable within each front, as pymoo's mergesort of the front alone
-            order = np.lexsort((F[:, k], front))
-            v = F[order, k]
-            gap = np.empty(n + 1)
-            gap[1:-1] = v[1:] - v[:-1]
-            gap[0] = gap[-1] = np.inf
-            last, nxt = gap[:-1].copy(), gap[1:].copy()
-            last[is_first], nxt[is_last] = np.inf, np.inf
-            norm = v[seg_end] - v[seg_start]
-            norm[norm == 0] = np.nan
-            last, nxt = last / norm, nxt / norm
-            last[np.isnan(last)] = 0.0
-            nxt[np.isnan(nxt)] = 0.0
-            to_last[order, k], to_next[order, k] = last, nxt
-    cd = np.sum(to_last + to_next, axis=1) / m
+        last, nxt = last / norm, nxt / norm
+    last[np.isnan(last)] = 0.0
+    nxt[np.isnan(nxt)] = 0.0
+    to_last, to_next = np.empty((m, n)), np.empty((m, n))
+    np.put_along_axis(to_last, order, last, axis=1)
+    np.put_along_axis(to_next, order, nxt, axis=1)
+    # summed over the objectives as pymoo sums them: rows of a C-contiguous (n, m) array
+    cd = np.sum(np.ascontiguousarray((to_last + to_next).T), axis=1) / m
     cd[sizes[segment] <= 2] = np.inf
     return cd
 
@@ -354,8 +403,7 @@ def _new_rows(candidates: np.ndarray, existing: np.ndarray) -> np.ndarray:
     """Bool mask of the rows of ``candidates`` found neither in ``existing`` nor earlier in
     ``candidates`` (genotype duplicate elimination, as pymoo's ``eliminate_duplicates``)."""
     both = np.concatenate([existing, candidates])
-    first, inverse = unique_rows(both)
-    # lexsort is stable, so each group's first row is its earliest occurrence
+    first, inverse = equal_rows(both)  # each group's first row is its earliest occurrence
     own = np.arange(len(existing), len(both))
     return first[inverse[own]] == own
 
