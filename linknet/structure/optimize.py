@@ -243,11 +243,12 @@ def equal_rows(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     h = W[:, 0] * _ROW_HASH[0]
     for k in range(1, W.shape[1]):
         h = (h ^ (W[:, k] * _ROW_HASH[k % len(_ROW_HASH)])) * _ROW_HASH[-1]
-    order = np.argsort(h, kind="stable")  # stable: each group's first row is its earliest
+    order = np.argsort(h)
     hs = h[order]
     new = np.ones(len(h), bool)
     new[1:] = hs[1:] != hs[:-1]
-    first, inverse = _groups(order, new)
+    _, inverse = _groups(order, new)
+    first = np.minimum.reduceat(order, np.flatnonzero(new))  # each group's earliest row
     if not np.array_equal(W[first][inverse], W):
         first, inverse = unique_rows(A)
     return first, inverse
