@@ -18,8 +18,8 @@ The stages, in the paper's order:
    uniform crossover 0.9, bit-flip mutation 0.1 per gene, tournaments of 0.02 of the population
    won by lower front rank then larger crowding distance), ``runs`` independent runs with
    recorded seeds. Two engines: ``fast`` (one batched numpy loop around pymoo's own
-   non-dominated sorting and crowding distance, the population evaluated at once, repeated
-   phenotypes evaluated once) and ``pymoo`` (stock ``pymoo.algorithms.moo.nsga2.NSGA2`` with the
+   non-dominated sorting and its crowding distance, the latter computed for all fronts at once
+   and bit for bit, the population evaluated at once, repeated phenotypes evaluated once) and ``pymoo`` (stock ``pymoo.algorithms.moo.nsga2.NSGA2`` with the
    same operators and objectives, the reference).
 5. Output: the distinct phenotypes (after masking) of the final first front, best first by the
    ordering rule :data:`DEFAULT_ORDERING` (the paper states none; the rules of
