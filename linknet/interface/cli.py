@@ -107,7 +107,7 @@ def _cmd_recognize(args) -> int:
 
     from linknet.config import save_config
     from linknet.fileio import check_outputs, ensure_dir
-    from linknet.interface.recognize import load_default_model, recognize_file, with_optimizer
+    from linknet.interface.recognize import load_default_model, recognize_files, with_optimizer
     from linknet.mechanics.animate import animate_linkage, parse_crank
     from linknet.pipeline import load_model
 
@@ -124,14 +124,14 @@ def _cmd_recognize(args) -> int:
     model = with_optimizer(model, settings)
     save_config(out / "config.yaml", model.config)
     failed = 0
+    results = recognize_files(model, args.images, out, seed=args.seed)
     # a bar only for several images on a terminal (tqdm's disable=None)
-    for path in tqdm(args.images, desc="recognize", unit="image", disable=None if len(args.images) > 1 else True):
+    for path, result in tqdm(results, total=len(args.images), desc="recognize", unit="image",
+                             disable=None if len(args.images) > 1 else True):
         name = Path(path).stem
-        try:
-            result = recognize_file(model, path, out, seed=args.seed)
-        except LinknetError as e:
+        if isinstance(result, LinknetError):
             failed += 1
-            tqdm.write(f"linknet: error: {e}", file=sys.stderr)
+            tqdm.write(f"linknet: error: {result}", file=sys.stderr)
             continue
         top = result.top.linkage
         tqdm.write(f"{path}: {top.num_joints} joints, {len(top.bodies)} bodies, ground {list(top.ground)}, "

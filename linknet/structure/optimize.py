@@ -18,8 +18,8 @@ The stages, in the paper's order:
    uniform crossover 0.9, bit-flip mutation 0.1 per gene, tournaments of 0.02 of the population
    won by lower front rank then larger crowding distance), ``runs`` independent runs with
    recorded seeds. Two engines: ``fast`` (one batched numpy loop around pymoo's own
-   non-dominated sorting and crowding distance, the population evaluated at once, repeated
-   phenotypes evaluated once) and ``pymoo`` (stock ``pymoo.algorithms.moo.nsga2.NSGA2`` with the
+   non-dominated sorting and its crowding distance, the latter computed for all fronts at once
+   and bit for bit, the population evaluated at once, repeated phenotypes evaluated once) and ``pymoo`` (stock ``pymoo.algorithms.moo.nsga2.NSGA2`` with the
    same operators and objectives, the reference).
 5. Output: the distinct phenotypes (after masking) of the final first front, best first by the
    ordering rule :data:`DEFAULT_ORDERING` (the paper states none; the rules of
@@ -45,7 +45,6 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Callable
 
 import numpy as np
-from pymoo.operators.survival.rank_and_crowding.metrics import get_crowding_function
 from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 from pymoo.util.randomized_argsort import randomized_argsort
 
@@ -169,7 +168,7 @@ class StructureProblem:
         sub = Phenotype(ph.joint_on[first], ph.joint_used[first], ph.edge_present[first])
         F = self._objectives(sub)[inverse.ravel()]
         bounds = np.cumsum([0] + sizes)
-        distinct = [len(np.unique(inverse[a:b])) for a, b in zip(bounds[:-1], bounds[1:])]
+        distinct = [_count_distinct(inverse[a:b], len(first)) for a, b in zip(bounds[:-1], bounds[1:])]
         return [F[a:b] for a, b in zip(bounds[:-1], bounds[1:])], distinct
 
     def _objectives(self, ph: Phenotype) -> np.ndarray:
@@ -200,6 +199,14 @@ class StructureProblem:
         return self.graph(ph.joint_used, ph.edge_present, adjacency)
 
 
+def _count_distinct(labels: np.ndarray, n_labels: int) -> int:
+    """How many distinct values ``labels`` (in ``range(n_labels)``) holds (``np.unique``'s count
+    without its sort)."""
+    seen = np.zeros(n_labels, bool)
+    seen[labels.ravel()] = True
+    return int(seen.sum())
+
+
 def unique_rows(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(first, inverse)`` of the distinct rows of a 2-D array, rows in sorted order.
 
@@ -207,11 +214,7 @@ def unique_rows(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     64-bit words first; rows are sorted with ``lexsort`` on their columns, which is far faster
     than numpy's ``unique(axis=0)`` on byte strings.
     """
-    if A.dtype == bool:
-        packed = np.packbits(A, axis=1)
-        words = np.zeros((len(packed), -(-packed.shape[1] // 8) * 8), np.uint8)
-        words[:, :packed.shape[1]] = packed
-        A = words.view(np.uint64)
+    A = _row_words(A)
     if len(A) == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
     # one key: a stable argsort is the same permutation as lexsort, and faster
@@ -219,8 +222,57 @@ def unique_rows(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     s = A[order]
     new = np.ones(len(A), bool)
     new[1:] = np.any(s[1:] != s[:-1], axis=1)
+    return _groups(order, new)
+
+
+def equal_rows(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(first, inverse)`` grouping the equal rows of a 2-D bool or float array, as
+    :func:`unique_rows` does, but the groups in no particular order: ``first[g]`` is the earliest
+    row of group g and ``A[first][inverse] == A``.
+
+    Each row is hashed to one word (float rows by their bits, ``-0.0`` as ``0.0``), the words are
+    sorted, and the grouping is checked row by row; where two different rows share a hash it
+    falls back to :func:`unique_rows`, so the groups are always exact.
+    """
+    if A.dtype == np.float64:
+        W = np.ascontiguousarray(A + 0.0).view(np.uint64)  # + 0.0: the two zeros are equal rows
+    else:
+        W = _row_words(A)
+    if len(W) == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    h = W[:, 0] * _ROW_HASH[0]
+    for k in range(1, W.shape[1]):
+        h = (h ^ (W[:, k] * _ROW_HASH[k % len(_ROW_HASH)])) * _ROW_HASH[-1]
+    order = np.argsort(h)
+    hs = h[order]
+    new = np.ones(len(h), bool)
+    new[1:] = hs[1:] != hs[:-1]
+    _, inverse = _groups(order, new)
+    first = np.minimum.reduceat(order, np.flatnonzero(new))  # each group's earliest row
+    if not np.array_equal(W[first][inverse], W):
+        first, inverse = unique_rows(A)
+    return first, inverse
+
+
+# odd multipliers of the row hash of equal_rows (fixed: the grouping never depends on them)
+_ROW_HASH = np.array([0x9E3779B97F4A7C15, 0xC2B2AE3D27D4EB4F, 0x165667B19E3779F9,
+                      0xD6E8FEB86659FD93, 0xFF51AFD7ED558CCD], np.uint64)
+
+
+def _row_words(A: np.ndarray) -> np.ndarray:
+    # bool rows packed into 64-bit words
+    if A.dtype != bool:
+        return A
+    packed = np.packbits(A, axis=1)
+    words = np.zeros((len(packed), -(-packed.shape[1] // 8) * 8), np.uint8)
+    words[:, :packed.shape[1]] = packed
+    return words.view(np.uint64)
+
+
+def _groups(order: np.ndarray, new: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    # (first, inverse) from a sort order and where in it each new group starts
     group = np.cumsum(new) - 1
-    inverse = np.empty(len(A), np.int64)
+    inverse = np.empty(len(order), np.int64)
     inverse[order] = group
     return order[new], inverse
 
@@ -256,30 +308,77 @@ def rank_and_crowding(F: np.ndarray, n_survive: int, rng: np.random.Generator):
     Returns ``(survivors, rank, crowding)``: indices into ``F`` and the front rank and crowding
     distance of each survivor, as ``pymoo``'s ``RankAndCrowding`` assigns them (the last front is
     cut by crowding distance with random ties). Equal objective vectors share a front, so only
-    the distinct vectors are sorted.
+    the distinct vectors are sorted; the crowding distances of all the fronts that survive (every
+    survivor's is needed by the tournaments) are computed at once by :func:`front_crowding`.
     """
-    crowding_fn = get_crowding_function("cd")
-    first, inverse = unique_rows(F)
+    first, inverse = equal_rows(F)
     _, distinct_rank = NonDominatedSorting().do(F[first], return_rank=True)
     rank_all = distinct_rank[inverse]
     by_rank = np.argsort(rank_all, kind="stable")
-    bounds = np.searchsorted(rank_all[by_rank], np.arange(rank_all.max() + 2))
-    survivors, ranks, crowd = [], [], []
-    count = 0
-    for k in range(len(bounds) - 1):
-        front = by_rank[bounds[k]:bounds[k + 1]]
-        cd = crowding_fn.do(F[front], n_remove=0)
-        if count + len(front) > n_survive:
-            keep = randomized_argsort(cd, method="numpy", order="descending",
-                                      random_state=rng)[:n_survive - count]
-            front, cd = front[keep], cd[keep]
-        survivors.append(front)
-        ranks.append(np.full(len(front), k))
-        crowd.append(cd)
-        count += len(front)
-        if count >= n_survive:
-            break
-    return np.concatenate(survivors), np.concatenate(ranks), np.concatenate(crowd)
+    sorted_rank = rank_all[by_rank]
+    bounds = np.searchsorted(sorted_rank, np.arange(sorted_rank[-1] + 2))
+    # the last front needed: the first whose end reaches n_survive
+    last = min(int(np.searchsorted(bounds[1:], n_survive)), len(bounds) - 2)
+    start, end = bounds[last], bounds[last + 1]
+    survivors, ranks = by_rank[:end], sorted_rank[:end]
+    crowd = front_crowding(F[survivors], ranks)
+    if end > n_survive:
+        keep = start + randomized_argsort(crowd[start:], method="numpy", order="descending",
+                                          random_state=rng)[:n_survive - start]
+        cut = np.concatenate([np.arange(start), keep])
+        survivors, ranks, crowd = survivors[cut], ranks[cut], crowd[cut]
+    return survivors, ranks, crowd
+
+
+def front_crowding(F: np.ndarray, front: np.ndarray) -> np.ndarray:
+    """Crowding distance of each point within its front, all fronts in one pass.
+
+    Bit for bit pymoo's ``calc_crowding_distance`` applied to each front alone (the same
+    operations in the same order): per objective the front is sorted stably, each point's gaps
+    to its neighbours are divided by the front's range (a boundary point's outer gap is
+    infinite, a constant objective contributes 0), and the gaps are summed over the objectives
+    and divided by their number. Fronts of at most two points get infinity, as in pymoo.
+
+    Shape: ``F`` ``(P, M)``, ``front`` ``(P,)`` the front of each row, non-decreasing; returns
+    ``(P,)``.
+    """
+    F = np.asarray(F, np.float64)
+    n, m = F.shape
+    if n == 0:
+        return np.zeros(0)
+    is_first = np.ones(n, bool)
+    is_first[1:] = front[1:] != front[:-1]
+    is_last = np.ones(n, bool)
+    is_last[:-1] = is_first[1:]
+    starts = np.flatnonzero(is_first)
+    sizes = np.diff(np.append(starts, n))
+    segment = np.cumsum(is_first) - 1
+    seg_start, seg_end = starts[segment], (starts + sizes - 1)[segment]
+    # one objective a row (contiguous sorts); per objective a stable sort by value, then a stable
+    # sort by front: pymoo's stable sort of each front alone (int16 fronts sort by radix)
+    FT = np.ascontiguousarray(F.T)
+    by_value = np.argsort(FT, axis=1, kind="stable")
+    small = front.astype(np.int16) if front[-1] < 2**15 else front
+    order = np.take_along_axis(by_value, np.argsort(small[by_value], axis=1, kind="stable"), axis=1)
+    v = np.take_along_axis(FT, order, axis=1)
+    gap = np.empty((m, n + 1))
+    gap[:, 1:-1] = v[:, 1:] - v[:, :-1]
+    gap[:, 0] = gap[:, -1] = np.inf
+    last, nxt = gap[:, :-1].copy(), gap[:, 1:].copy()
+    last[:, is_first], nxt[:, is_last] = np.inf, np.inf
+    norm = v[:, seg_end] - v[:, seg_start]
+    norm[norm == 0] = np.nan
+    with np.errstate(invalid="ignore"):
+        last, nxt = last / norm, nxt / norm
+    last[np.isnan(last)] = 0.0
+    nxt[np.isnan(nxt)] = 0.0
+    to_last, to_next = np.empty((m, n)), np.empty((m, n))
+    np.put_along_axis(to_last, order, last, axis=1)
+    np.put_along_axis(to_next, order, nxt, axis=1)
+    # summed over the objectives as pymoo sums them: rows of a C-contiguous (n, m) array
+    cd = np.sum(np.ascontiguousarray((to_last + to_next).T), axis=1) / m
+    cd[sizes[segment] <= 2] = np.inf
+    return cd
 
 
 def tournament_winners(rank: np.ndarray, crowding: np.ndarray, contestants: np.ndarray,
@@ -305,8 +404,7 @@ def _new_rows(candidates: np.ndarray, existing: np.ndarray) -> np.ndarray:
     """Bool mask of the rows of ``candidates`` found neither in ``existing`` nor earlier in
     ``candidates`` (genotype duplicate elimination, as pymoo's ``eliminate_duplicates``)."""
     both = np.concatenate([existing, candidates])
-    first, inverse = unique_rows(both)
-    # lexsort is stable, so each group's first row is its earliest occurrence
+    first, inverse = equal_rows(both)  # each group's first row is its earliest occurrence
     own = np.arange(len(existing), len(both))
     return first[inverse[own]] == own
 
