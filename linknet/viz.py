@@ -44,7 +44,7 @@ def _confidence_unit(conf: np.ndarray) -> np.ndarray:
 
 def heatmap_overlay(image: np.ndarray, heatmap: np.ndarray, alpha: float = 0.55) -> np.ndarray:
     """Figure 4b: positive classifier distances as a colour map over the image."""
-    import matplotlib
+    import matplotlib  # only here: its import costs ~0.4 s, and only this picture needs it
 
     h = np.asarray(heatmap, np.float64)
     pos = np.clip(h, 0, None)

@@ -15,6 +15,9 @@ from pathlib import Path
 
 from linknet.errors import LinknetError
 
+# Each command imports what it needs inside its own function: `linknet --help`, `show` and
+# `export` then start in a fraction of a second instead of loading torch, kornia and pymoo.
+
 
 def _cmd_generate(args) -> int:
     from linknet.config import load_config

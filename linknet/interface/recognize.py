@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Iterator
 
 import numpy as np
+import torch
 from PIL import Image
 
 from linknet.candidates import Candidates, Solution
@@ -231,8 +232,6 @@ _WORKER_MODEL = None
 
 def _worker_start(model) -> None:
     global _WORKER_MODEL
-    import torch
-
     torch.set_num_threads(1)
     _WORKER_MODEL = load_model(model) if isinstance(model, (str, os.PathLike)) else model
 

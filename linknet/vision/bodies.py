@@ -43,7 +43,14 @@ from tqdm import tqdm
 
 from linknet.candidates import Candidates
 from linknet.errors import LinknetError
-from linknet.evaluation.metrics import MATCH_FRACTION, average_precision, match_joints, match_radius, pair_truth, scoring_truth
+from linknet.evaluation.metrics import (
+    MATCH_FRACTION,
+    average_precision,
+    match_joints,
+    match_radius,
+    pair_truth,
+    scoring_truth,
+)
 from linknet.registry import Registry
 from linknet.vision.geodesic import geodesic_features, segment_ink
 from linknet.vision.joints import fit_linear_svm

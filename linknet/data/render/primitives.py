@@ -10,6 +10,7 @@ code draws through; the exact pen here draws what it is told, the sketch pen
 
 from __future__ import annotations
 
+import importlib.util
 import os
 from functools import lru_cache
 
@@ -45,8 +46,6 @@ def font(name: str, size: int) -> ImageFont.FreeTypeFont:
 @lru_cache(maxsize=1)
 def _font_dir() -> str:
     # find_spec locates matplotlib's data without importing it (the import costs ~0.4 s)
-    import importlib.util
-
     spec = importlib.util.find_spec("matplotlib")
     return os.path.join(os.path.dirname(spec.origin), "mpl-data", "fonts", "ttf")
 
