@@ -152,6 +152,19 @@ def test_automatic_crank_prefers_a_full_turn():
     assert motion.moving and not motion.full_rotation and motion.dead_points
 
 
+def test_a_joint_held_by_two_ground_pivots_is_no_crank():
+    """A four-bar plus a dyad 0-4-5 pinned to a third ground pivot 5: joint 4 is fixed by the two
+    ground links, so (0, 4) and (5, 4) turn nothing; the four-bar's crank is chosen, and bars keep
+    their lengths (the drive once turned 0-4 and stretched 4-5)."""
+    base = four_bar(30, 90, 80)
+    pts = np.vstack([base.joints, [[-40.0, -50.0]], [[-90.0, 10.0]]])
+    lk = Linkage(pts, list(base.edges) + [(0, 4), (4, 5)], [0, 3, 5])
+    assert (0, 4) not in crank_candidates(lk) and (5, 4) not in crank_candidates(lk)
+    motion = simulate(lk, steps=90)
+    assert motion.moving and motion.crank == (0, 1) and length_drift(lk, motion) < 1e-6
+    assert simulate(lk, (0, 4)).status == "locked"
+
+
 def test_bad_crank_is_a_user_error():
     with pytest.raises(LinknetError, match="crank"):
         simulate(four_bar(30, 90, 80), (1, 2))

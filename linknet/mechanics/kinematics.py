@@ -291,9 +291,16 @@ class Motion:
         return self
 
 
+def _held_by_other_ground(linkage: Linkage, g: int, m: int) -> bool:
+    """Joint ``m`` shares an edge with a ground pivot other than ``g``: a crank ``(g, m)`` could
+    not turn (that edge would have to stretch), whatever the rest of the linkage does."""
+    return any((min(m, h), max(m, h)) in linkage.edges for h in linkage.ground if h != g)
+
+
 def crank_candidates(linkage: Linkage) -> list[tuple[int, int]]:
     """Possible driving cranks ``(g, m)``: binary links on a ground pivot, shortest first; links
-    of bigger bodies on a ground pivot follow where there is no binary one."""
+    of bigger bodies on a ground pivot follow where there is no binary one. A link whose moving
+    joint is also joined to another ground pivot is no crank."""
     ground = set(linkage.ground)
     lengths = dict(zip(linkage.edges, linkage.link_lengths()))
     binary, other = [], []
@@ -302,7 +309,7 @@ def crank_candidates(linkage: Linkage) -> list[tuple[int, int]]:
             if g not in ground:
                 continue
             for m in body:
-                if m == g or m in ground:
+                if m == g or m in ground or _held_by_other_ground(linkage, g, m):
                     continue
                 key = (min(g, m), max(g, m))
                 (binary if len(body) == 2 else other).append((lengths[key], g, m))
@@ -439,6 +446,9 @@ def simulate(linkage: Linkage, crank: tuple[int, int] | None = None, steps: int 
     crank = (g, m)
     if g not in linkage.ground or m in linkage.ground or (min(g, m), max(g, m)) not in linkage.edges:
         raise LinknetError(f"crank ({g}, {m}) is not a link from a ground pivot to a moving joint")
+    if _held_by_other_ground(linkage, g, m):
+        return not_moving("locked", f"joint {m} is also joined to another ground pivot, so the crank "
+                          f"({g}, {m}) cannot turn")
     lengths = _lengths(linkage, lengths)
     drive = _CrankDrive(linkage, crank, lengths)
     scale = max(drive.system.scale, 1e-12)
