@@ -42,6 +42,8 @@ from linknet.evaluation.report import example_images, write_dataset_report, writ
 from linknet.fileio import atomic_write_json
 from linknet.interface.recognize import load_default_model
 from linknet.pipeline import load_model, model_stages
+from linknet.structure.exact import ENGINES
+from linknet.structure.optimize import describe_search
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -62,6 +64,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--style", choices=["textbook", "sketch"], default="textbook", help="--data: which shipped model")
     p.add_argument("--ground-ground-edges", choices=["keep", "optional", "drop"],
                    help="how labelled frame links between ground pivots are scored (default: the config's)")
+    p.add_argument("--engine", choices=ENGINES.names(),
+                   help="--data: the structure search (default: the model's config, optimizer.engine)")
     p.add_argument("--seed", type=int, default=0, help="--data: optimizer seed")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     return p.parse_args(argv)
@@ -93,9 +97,9 @@ def split_main(args) -> tuple[Path, Path]:
     out = Path(args.out or f"runs/eval-{args.split}")
     conditions = parse_conditions(args.conditions) if args.conditions else parse_conditions(config.evaluate.conditions)
     print(f"evaluate: {args.split} split, conditions {', '.join(map(str, conditions))} of Table 5 "
-          f"(9, 10: ours) ({'; '.join(CONDITIONS[c].name for c in conditions)}), joint AP of "
+          f"(9-12: ours) ({'; '.join(CONDITIONS[c].name for c in conditions)}), joint AP of "
           f"{len(JOINT_LABELS)} methods, body AP of {len(BODY_JOINT_LABELS) * len(BODY_LABELS)} combinations, "
-          f"{config.optimizer.runs} NSGA-II runs per image, "
+          f"{config.optimizer.runs} NSGA-II runs per image (11, 12: the exact search), "
           f"{'all' if not config.evaluate.max_images else f'the first {config.evaluate.max_images}'} "
           f"images of each test subset, detectors trained on "
           f"{config.evaluate.train_images or 'all'} images of the other subsets "
@@ -136,6 +140,9 @@ def data_main(args) -> tuple[Path, Path]:
     data = Path(args.data)
     out = Path(args.out or f"runs/eval-{data.resolve().name}")
     model = load_model(args.checkpoint) if args.checkpoint else load_default_model(args.style)
+    if args.engine:
+        model = replace(model, config=replace(model.config, optimizer=replace(model.config.optimizer,
+                                                                              engine=args.engine)))
     config = _with_eval(model.config, args)
     samples = load_dataset(data)
     ev = config.evaluate
@@ -144,7 +151,7 @@ def data_main(args) -> tuple[Path, Path]:
                           "ground_ground_edges": ev.ground_ground_edges, "ghost_joints": ev.ghost_joints,
                           "optimizer": config_to_dict(config.optimizer)})
     print(f"evaluate: {len(samples)} images of {data} with {args.checkpoint or f'the shipped {args.style} model'}"
-          f", {config.optimizer.runs} NSGA-II runs each, ground-ground edges '{ev.ground_ground_edges}', "
+          f", {describe_search(config.optimizer)}, ground-ground edges '{ev.ground_ground_edges}', "
           f"ghost joints '{ev.ghost_joints}' -> {out}", file=sys.stderr)
     results, records = evaluate_dataset(
         model_stages(model), samples, out, ev.match_radius,

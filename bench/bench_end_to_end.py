@@ -1,14 +1,19 @@
 """The recognizer end to end on 10 generated 800 x 600 textbook figures (issue target: <= 0.8 s an image).
 
 Each image goes through what ``linknet recognize`` does to it: read and prepare the file, the
-vision stages g1-h2 (:func:`linknet.pipeline.candidates`), then the optimizer h3 on the shipped
-``linknet/models/textbook.pt``. ``seconds`` runs the optimizer's runs as one batch (the default);
-``reference_seconds`` runs the same five runs one after another (``optimize(..., batched=False)``),
-which gives the same solutions (checked here on every image). Both paths run on the same images
-in one process, alternating, and the best of the repeats of each image is kept (the machine is
-shared, so only the ratio means much). ``optimizer_*`` are the optimizer's share alone;
-``startup_seconds`` is a fresh interpreter importing the recognizer and loading the model, which
-``linknet recognize`` pays once per call: ``per_image_with_startup`` spreads it over the 10 images.
+vision stages g1-h2 (:func:`linknet.pipeline.candidates`), then the structure search h3 on the
+shipped ``linknet/models/textbook.pt``. Three paths on the same images in one process, in turn,
+the best of the repeats of each image kept (the machine is shared, so only ratios mean much):
+
+- ``end_to_end_10_textbook_exact``: the exact search (the shipped config's engine, what
+  ``linknet recognize`` runs), against NSGA-II with its five runs batched as the reference;
+- ``end_to_end_10_textbook``: NSGA-II's five runs as one batch against the same runs one after
+  another (``optimize(..., batched=False)``), which must give the same solutions (checked here on
+  every image: ``same_solutions``).
+
+``optimizer_*`` are the search's share alone; ``startup_seconds`` is a fresh interpreter importing
+the recognizer and loading the model, which ``linknet recognize`` pays once per call:
+``per_image_with_startup`` spreads it over the 10 images.
 
     python bench/bench_end_to_end.py [--quick] [--checkpoint MODEL.pt]
 """
@@ -21,6 +26,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -75,28 +81,35 @@ def run(quick: bool = False, checkpoint: str | None = None) -> dict:
     """Times the 10 figures (see the module docstring); ``checkpoint`` instead of the shipped model."""
     repeats = 1 if quick else 2
     model = load_model(checkpoint) if checkpoint else load_default_model("textbook")
-    best = {True: [float("inf")] * IMAGES, False: [float("inf")] * IMAGES}
-    best_opt = {True: [float("inf")] * IMAGES, False: [float("inf")] * IMAGES}
+    best = {how: [float("inf")] * IMAGES for how in PATHS}
+    best_opt = {how: [float("inf")] * IMAGES for how in PATHS}
     same = True
     with tempfile.TemporaryDirectory() as tmp:
         paths = figures(Path(tmp))
         for r in range(repeats):
             for k, path in enumerate(paths):
-                order = (True, False) if (r + k) % 2 == 0 else (False, True)
                 found = {}
-                for batched in order:
-                    total, opt, found[batched] = _recognize(model, path, batched)
-                    best[batched][k] = min(best[batched][k], total)
-                    best_opt[batched][k] = min(best_opt[batched][k], opt)
-                same &= found[True] == found[False]
+                shift = (r + k) % len(PATHS)
+                for how in PATHS[shift:] + PATHS[:shift]:
+                    total, opt, found[how] = _recognize(model, path, how)
+                    best[how][k] = min(best[how][k], total)
+                    best_opt[how][k] = min(best_opt[how][k], opt)
+                same &= found["batched"] == found["looped"]
     startup = _startup(checkpoint)
-    per_image = sum(best[True]) / IMAGES
-    return {"end_to_end_10_textbook": {
-        "seconds": per_image, "reference_seconds": sum(best[False]) / IMAGES,
-        "optimizer_seconds": sum(best_opt[True]) / IMAGES,
-        "optimizer_reference_seconds": sum(best_opt[False]) / IMAGES,
-        "startup_seconds": startup, "per_image_with_startup": per_image + startup / IMAGES,
-        "images": IMAGES, "repeats": repeats, "same_solutions": bool(same)}}
+    mean = {how: sum(best[how]) / IMAGES for how in PATHS}
+    mean_opt = {how: sum(best_opt[how]) / IMAGES for how in PATHS}
+    common = {"startup_seconds": startup, "images": IMAGES, "repeats": repeats}
+    return {
+        "end_to_end_10_textbook_exact": {
+            "seconds": mean["exact"], "reference_seconds": mean["batched"],
+            "optimizer_seconds": mean_opt["exact"], "optimizer_reference_seconds": mean_opt["batched"],
+            "optimizer_max_seconds": max(best_opt["exact"]),
+            "per_image_with_startup": mean["exact"] + startup / IMAGES, **common},
+        "end_to_end_10_textbook": {
+            "seconds": mean["batched"], "reference_seconds": mean["looped"],
+            "optimizer_seconds": mean_opt["batched"], "optimizer_reference_seconds": mean_opt["looped"],
+            "per_image_with_startup": mean["batched"] + startup / IMAGES, "same_solutions": bool(same),
+            **common}}
 
 
 def main(argv=None) -> int:

@@ -13,6 +13,9 @@ bodies:
   method: svm6   # ours: SVM4 plus the joint a pair's path passes (see README)
 optimizer:
   constraints: graph
+  # `linknet recognize`: the exact search over calibrated evidence (linknet.structure.exact);
+  # evaluate.py's conditions 1-10 run NSGA-II as the paper does
+  engine: exact
 train:
   out: runs/sketch
   checkpoint: linknet/models/sketch.pt

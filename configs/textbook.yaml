@@ -15,6 +15,9 @@ bodies:
   method: svm7   # ours: SVM6 plus the straight segment's ink, on a quadratic map (see README)
 optimizer:
   constraints: graph
+  # `linknet recognize`: the exact search over calibrated evidence (linknet.structure.exact);
+  # evaluate.py's conditions 1-10 run NSGA-II as the paper does
+  engine: exact
 train:
   out: runs/textbook
   checkpoint: linknet/models/textbook.pt

@@ -8,7 +8,7 @@ and ``read_recognition`` are the only writers and readers of the recognizer's ou
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -23,12 +23,19 @@ OBJECTIVE_NAMES = ("joint_likelihood", "connection_likelihood", "residual_joints
 
 @dataclass(frozen=True, eq=False)
 class Candidates:
-    """Joints ``(N, 2)`` with confidences ``(N,)``; edges ``(M, 2)`` (``i < j``) with ``(M,)``."""
+    """Joints ``(N, 2)`` with confidences ``(N,)``; edges ``(M, 2)`` (``i < j``) with ``(M,)``.
+
+    ``joint_probability`` ``(N,)`` and ``edge_probability`` ``(M,)``: the calibrated probability
+    that each candidate is true (:mod:`linknet.calibration`), or None where no calibration is
+    known (candidates made by hand or by an uncalibrated model).
+    """
 
     joints: np.ndarray
     joint_confidence: np.ndarray
     edges: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
     edge_confidence: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    joint_probability: np.ndarray | None = None
+    edge_probability: np.ndarray | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "joints", np.asarray(self.joints, np.float64).reshape(-1, 2))
@@ -39,6 +46,17 @@ class Candidates:
             raise ValueError("one confidence per joint")
         if len(self.edges) != len(self.edge_confidence):
             raise ValueError("one confidence per edge")
+        if (self.joint_probability is None) != (self.edge_probability is None):
+            raise ValueError("give both probability arrays or neither")
+        if self.joint_probability is not None:
+            jp = np.asarray(self.joint_probability, np.float64).reshape(-1)
+            ep = np.asarray(self.edge_probability, np.float64).reshape(-1)
+            if len(jp) != len(self.joints) or len(ep) != len(self.edges):
+                raise ValueError("one probability per joint and per edge")
+            if np.any((jp <= 0) | (jp >= 1)) or np.any((ep <= 0) | (ep >= 1)):
+                raise ValueError("probabilities must lie strictly between 0 and 1")
+            object.__setattr__(self, "joint_probability", jp)
+            object.__setattr__(self, "edge_probability", ep)
         if len(self.edges) and (self.edges.min() < 0 or self.edges.max() >= len(self.joints)
                                 or np.any(self.edges[:, 0] >= self.edges[:, 1])):
             raise ValueError("edges must be (i, j) with i < j indexing the joints")
@@ -55,10 +73,27 @@ class Candidates:
         e = index[self.edges] if len(self.edges) else self.edges
         ok = np.all(e >= 0, axis=1) if len(e) else np.zeros(0, bool)
         e = np.sort(e[ok], axis=1)
-        return Candidates(self.joints[keep], self.joint_confidence[keep], e, self.edge_confidence[ok])
+        jp, ep = (None, None) if self.joint_probability is None else (self.joint_probability[keep],
+                                                                         self.edge_probability[ok])
+        return Candidates(self.joints[keep], self.joint_confidence[keep], e, self.edge_confidence[ok], jp, ep)
 
     def scaled(self, sx: float, sy: float) -> "Candidates":
-        return Candidates(self.joints * [sx, sy], self.joint_confidence, self.edges, self.edge_confidence)
+        return replace(self, joints=self.joints * [sx, sy])
+
+    def with_probabilities(self, calibration) -> "Candidates":
+        """The candidates with the probabilities of a :class:`~linknet.calibration.Calibration`
+        (None: as they are)."""
+        if calibration is None:
+            return self
+        return replace(self, joint_probability=calibration.joints(self.joint_confidence),
+                       edge_probability=calibration.bodies(self.edge_confidence))
+
+    def probabilities_json(self) -> dict[str, Any] | None:
+        """The extension key ``candidate_probabilities`` of the output (None without them)."""
+        if self.joint_probability is None:
+            return None
+        return {"joints": [round(float(p), 5) for p in self.joint_probability],
+                "edges": [round(float(p), 5) for p in self.edge_probability]}
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -68,11 +103,14 @@ class Candidates:
         }
 
     @classmethod
-    def from_json(cls, data: dict, path="<candidates>") -> "Candidates":
+    def from_json(cls, data: dict, path="<candidates>", probabilities: dict | None = None) -> "Candidates":
         try:
             j = np.asarray(data["joints"], np.float64).reshape(-1, 3)
             e = np.asarray(data["edges"], np.float64).reshape(-1, 3)
-            return cls(j[:, :2], j[:, 2], e[:, :2].astype(np.int64), e[:, 2])
+            jp = ep = None
+            if probabilities is not None:
+                jp, ep = probabilities["joints"], probabilities["edges"]
+            return cls(j[:, :2], j[:, 2], e[:, :2].astype(np.int64), e[:, 2], jp, ep)
         except (KeyError, TypeError, ValueError) as err:
             raise LinknetError(f"malformed 'candidates' ({err})", path) from None
 
@@ -122,6 +160,9 @@ def recognition_json(image: str, width: int, height: int, candidates: Candidates
     out = {"image": str(image), "width": int(width), "height": int(height),
            "candidates": candidates.to_json(),
            "solutions": [s.to_json(rank) for rank, s in enumerate(solutions, start=1)]}
+    probabilities = candidates.probabilities_json()
+    if probabilities is not None:
+        out["candidate_probabilities"] = probabilities
     out.update(extra)
     return out
 
@@ -131,6 +172,6 @@ def read_recognition(path: str | os.PathLike) -> tuple[dict, Candidates, list[So
     data = read_json(path)
     if not isinstance(data, dict) or "candidates" not in data or "solutions" not in data:
         raise LinknetError("not a linknet recognition file (needs 'candidates' and 'solutions')", path)
-    cands = Candidates.from_json(data["candidates"], path)
+    cands = Candidates.from_json(data["candidates"], path, data.get("candidate_probabilities"))
     sols = [Solution.from_json(s, path) for s in sorted(data["solutions"], key=lambda s: s.get("rank", 0))]
     return data, cands, sols

@@ -23,7 +23,8 @@ from linknet.errors import LinknetError
 from linknet.evaluation.metrics import MATCH_FRACTION
 from linknet.fileio import atomic_write_bytes
 from linknet.registry import choice
-from linknet.structure.optimize import ENGINES, GROUND_RULES, ORDERING_RULES
+from linknet.structure.exact import ENGINES  # registers the exact engine
+from linknet.structure.optimize import GROUND_RULES, ORDERING_RULES
 from linknet.vision.bodies import BODY_METHODS
 from linknet.vision.joints import JOINT_METHODS
 
@@ -155,6 +156,12 @@ class OptimizerConfig:
     # inferred (see linknet.structure.optimize.ORDERING_RULES / GROUND_RULES, chosen by measured top-1)
     ordering: str = choice(ORDERING_RULES, "feasibility_groundable_then_posterior")
     ground: str = choice(GROUND_RULES, "mobility_search")
+    # the exact engine (linknet.structure.exact): how many answers, the frame body's prior in nats,
+    # the mechanism's degrees of freedom, the largest plate (joints of one body)
+    k_best: int = 5
+    frame_prior: float = 0.0
+    dof: int = 1
+    max_body_joints: int = 4
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -30,6 +30,7 @@ import numpy as np
 import torch
 
 from linknet import __version__
+from linknet.calibration import Calibration
 from linknet.candidates import Candidates, Solution, recognition_json
 from linknet.config import Config, config_from_dict, config_to_dict, missing_keys
 from linknet.errors import LinknetError
@@ -60,16 +61,18 @@ if TYPE_CHECKING:
     from linknet.config import BodyConfig, OptimizerConfig
 
 CHECKPOINT_FORMAT = "linknet-model"
-CHECKPOINT_VERSION = 2
+CHECKPOINT_VERSION = 3
 
 
 @dataclass(eq=False)
 class Model:
-    """Trained joint and body detectors and the resolved config that made them."""
+    """Trained joint and body detectors, their calibration (out-of-fold Platt maps, see
+    :mod:`linknet.calibration`) and the resolved config that made them."""
 
     config: Config
     joints: JointDetector
     bodies: BodyDetector
+    calibration: Calibration | None = None
 
 
 # --------------------------------------------------------------------------- the stages
@@ -88,6 +91,7 @@ class Stages:
         optimizer: h3's settings (:class:`~linknet.config.OptimizerConfig`).
         feature_cache: a dict memoising the geodesic features of joint sets (shared by the
             variants run on one image), or None.
+        calibration: the probability maps of these detectors, or None (uncalibrated).
     """
 
     joint_detector: JointDetector
@@ -97,6 +101,7 @@ class Stages:
     body_detector: BodyDetector | None
     optimizer: "OptimizerConfig"
     feature_cache: dict | None = None
+    calibration: Calibration | None = None
 
     def detect(self, grey: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """g1 then h1: joint candidates ``(K, 2)`` and confidences ``(K,)``, working pixels."""
@@ -110,6 +115,10 @@ class Stages:
         det = self.body_detector
         features = cached_geodesic_features(grey, xy, det.geodesic, self.feature_cache) if len(xy) > 1 else None
         return det.score_pairs(grey, xy, conf, features)
+
+    def calibrate(self, candidates: Candidates) -> Candidates:
+        """The candidates with their calibrated probabilities (as they are without a calibration)."""
+        return candidates.with_probabilities(self.calibration)
 
     def optimize(self, candidates: Candidates, seed: int):
         """h3: a :class:`linknet.structure.optimize.OptimizationResult`."""
@@ -126,27 +135,33 @@ def joint_variant(label: str) -> JointVariant:
 
 def build_stages(config: Config, joint_detector: JointDetector, body_detector: BodyDetector | None = None,
                  variant: JointVariant | None = None, constraints: str | None = None,
-                 feature_cache: dict | None = None) -> Stages:
+                 feature_cache: dict | None = None, calibration: Calibration | None = None,
+                 engine: str | None = None) -> Stages:
     """The stages of ``config`` around trained detectors.
 
     Args:
         variant: which joint method of Table 1 (None: the config's ``joints.method`` and
             ``joints.foreground``).
         constraints: the optimizer's mechanical constraints (None: ``optimizer.constraints``).
+        engine: the structure search (None: ``optimizer.engine``).
     """
     if variant is None:
         variant = JointVariant("", JOINT_METHODS[config.joints.method].use_context, config.joints.foreground)
     fg = config.foreground
     foreground = (dict(saturate=fg.saturate, dilate=fg.dilate, fill_holes=fg.fill_holes,
                        small_holes=fg.small_holes, rules=fg.rules) if variant.foreground else None)
-    optimizer = replace(config.optimizer, constraints=constraints) if constraints else config.optimizer
+    optimizer = config.optimizer
+    if constraints:
+        optimizer = replace(optimizer, constraints=constraints)
+    if engine:
+        optimizer = replace(optimizer, engine=engine)
     return Stages(joint_detector, variant.use_context, config.joints.proposal_threshold, foreground,
-                  body_detector, optimizer, feature_cache)
+                  body_detector, optimizer, feature_cache, calibration)
 
 
 def model_stages(model: Model) -> Stages:
     """The stages of a trained model, as its config says."""
-    return build_stages(model.config, model.joints, model.bodies)
+    return build_stages(model.config, model.joints, model.bodies, calibration=model.calibration)
 
 
 def detect_joints(detector: JointDetector, grey: np.ndarray, config: Config, use_context: bool | None = None):
@@ -176,8 +191,9 @@ def vision_stages(stages: Stages, grey: np.ndarray) -> tuple[np.ndarray, np.ndar
 
 
 def candidates(model: Model, grey: np.ndarray) -> Candidates:
-    """g1, h1, g2, h2 on one grey working-scale image."""
-    return candidates_from_pairs(*vision_stages(model_stages(model), grey))
+    """g1, h1, g2, h2 on one grey working-scale image, with calibrated probabilities."""
+    stages = model_stages(model)
+    return stages.calibrate(candidates_from_pairs(*vision_stages(stages, grey)))
 
 
 def optimize_candidates(cands: Candidates, config: Config, seed: int = 0):
@@ -244,8 +260,7 @@ class Recognition:
 def candidates_to_input(cands: Candidates, scale) -> Candidates:
     """Working-scale candidates in input pixels; ``scale``: ``(sx, sy)`` or a :class:`PreparedImage`."""
     sx, sy = scale.scale if isinstance(scale, PreparedImage) else scale
-    return Candidates(working_to_input(cands.joints, sx, sy), cands.joint_confidence, cands.edges,
-                      cands.edge_confidence)
+    return replace(cands, joints=working_to_input(cands.joints, sx, sy))
 
 
 def recognize(stages: Model | Stages, grey: np.ndarray, seed: int = 0) -> Recognition:
@@ -259,6 +274,9 @@ def recognize(stages: Model | Stages, grey: np.ndarray, seed: int = 0) -> Recogn
     t0 = time.perf_counter()
     xy, conf, pairs, pconf = vision_stages(stages, grey)
     cands = candidates_from_pairs(xy, conf, pairs, pconf)
+    calibrate = getattr(stages, "calibrate", None)
+    if calibrate is not None:
+        cands = calibrate(cands)
     t1 = time.perf_counter()
     result = stages.optimize(cands, seed)
     t2 = time.perf_counter()
@@ -306,32 +324,40 @@ def train(images: list[np.ndarray], labels: list, config: Config, progress: bool
         train_joints=lambda ims, lbs: train_joints(ims, lbs, folds),
         detect=lambda det, grey: detect_joints(det, grey, config),
         seed=config.train.seed, progress=progress, **body_training_options(config.bodies))
-    return Model(config, joints, bodies)
+    return Model(config, joints, bodies, bodies.training.get("calibration"))
 
 
 @dataclass(eq=False)
 class SubsetDetectors:
     """The detectors of one held-out test subset (section 6.2): a CSVM joint detector (its root
     classifier is the plain SVM) and a body detector per (joint method, body method) label pair,
-    ``{("SVM+FG", "SVM4"): BodyDetector, ...}``."""
+    ``{("SVM+FG", "SVM4"): BodyDetector, ...}``, with the calibration of each pair (or None)."""
 
     joints: JointDetector
     bodies: dict
+    calibrations: dict = field(default_factory=dict)
 
     def stages(self, config: Config, joint_method: str, body_method: str | None = None,
-               constraints: str | None = None, feature_cache: dict | None = None) -> Stages:
+               constraints: str | None = None, feature_cache: dict | None = None,
+               engine: str | None = None) -> Stages:
         """The stages of joint method ``joint_method`` and body method ``body_method`` (labels)."""
         body = self.bodies.get((joint_method, body_method)) if body_method else None
-        return build_stages(config, self.joints, body, joint_variant(joint_method), constraints, feature_cache)
+        calibration = self.calibrations.get((joint_method, body_method)) if body_method else None
+        return build_stages(config, self.joints, body, joint_variant(joint_method), constraints, feature_cache,
+                            calibration, engine)
 
     def to_state(self) -> dict:
         return {"joints": self.joints.to_state(),
-                "bodies": {f"{jm}|{bm}": b.to_state() for (jm, bm), b in self.bodies.items()}}
+                "bodies": {f"{jm}|{bm}": b.to_state() for (jm, bm), b in self.bodies.items()},
+                "calibrations": {f"{jm}|{bm}": c.to_state() for (jm, bm), c in self.calibrations.items()
+                                 if c is not None}}
 
     @classmethod
     def from_state(cls, state: dict) -> "SubsetDetectors":
         return cls(JointDetector.from_state(state["joints"]),
-                   {tuple(k.split("|", 1)): BodyDetector.from_state(v) for k, v in state["bodies"].items()})
+                   {tuple(k.split("|", 1)): BodyDetector.from_state(v) for k, v in state["bodies"].items()},
+                   {tuple(k.split("|", 1)): Calibration.from_state(v)
+                    for k, v in state["calibrations"].items()})
 
 
 def train_subset_detectors(images: list[np.ndarray], labels: list, config: Config, seed: int,
@@ -356,17 +382,19 @@ def train_subset_detectors(images: list[np.ndarray], labels: list, config: Confi
             fold_detectors[key] = train_joints(ims, lbs, folds, seed=seed)
         return fold_detectors[key]
 
-    bodies = {}
+    bodies, calibrations = {}, {}
     features: dict = {}
     for variant in (v for v in joint_variants() if v.foreground):
         detect = lambda det, grey, v=variant: build_stages(cfg, det, variant=v).detect(grey)  # noqa: E731
-        detections, _ = stacked_joint_detections(images, labels, memo_train, detect, config.bodies.folds,
-                                                 seed, progress)
+        detections, fold = stacked_joint_detections(images, labels, memo_train, detect, config.bodies.folds,
+                                                    seed, progress)
         for name, method in BODY_METHODS.items():
             options = body_training_options(replace(config.bodies, method=name))
-            bodies[(variant.label, method.label)] = train_body_detector(
-                images, labels, detections=detections, seed=seed, cache=features, **options)
-    return SubsetDetectors(joints, bodies)
+            key = (variant.label, method.label)
+            bodies[key] = train_body_detector(images, labels, detections=detections, seed=seed, cache=features,
+                                              fold=fold, **options)
+            calibrations[key] = bodies[key].training.get("calibration")
+    return SubsetDetectors(joints, bodies, calibrations)
 
 
 # --------------------------------------------------------------------------- checkpoints
@@ -381,6 +409,7 @@ def save_model(model: Model, path: str | os.PathLike) -> Path:
         "config": config_to_dict(model.config),
         "joints": model.joints.to_state(),
         "bodies": model.bodies.to_state(),
+        "calibration": model.calibration.to_state() if model.calibration is not None else None,
     }
     return atomic_write(path, lambda f: torch.save(state, f))
 
@@ -411,6 +440,7 @@ def load_model(path: str | os.PathLike) -> Model:
     try:
         joints = JointDetector.from_state(state["joints"])
         bodies = BodyDetector.from_state(state["bodies"])
+        calibration = Calibration.from_state(state["calibration"]) if state.get("calibration") else None
     except (KeyError, ValueError, RuntimeError, TypeError) as e:
         raise LinknetError(f"checkpoint weights do not match this code ({' '.join(str(e).split())[:160]})", path) from None
-    return Model(config, joints, bodies)
+    return Model(config, joints, bodies, calibration)

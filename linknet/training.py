@@ -18,8 +18,14 @@ from linknet.data.datasets import cached_split, split_subsets
 from linknet.data.labels import load_dataset
 from linknet.errors import LinknetError
 from linknet.evaluation.metrics import match_radius, scoring_truth
-from linknet.evaluation.protocol import body_record, detection_summary, joint_record
-from linknet.evaluation.report import add_pr_curve
+from linknet.evaluation.protocol import (
+    body_record,
+    calibration_record,
+    calibration_summary,
+    detection_summary,
+    joint_record,
+)
+from linknet.evaluation.report import add_pr_curve, reliability_image
 from linknet.fileio import ensure_dir, load_grey
 from linknet.pipeline import candidates, save_model, train
 
@@ -55,15 +61,24 @@ def validation_curves(model, samples, writer, step: int = 0) -> dict:
     ignored, and missed true joints and edges count in the recall.
     """
 
-    joints, bodies = [], []
+    joints, bodies, calibrations = [], [], []
     for s in samples:
         c = candidates(model, load_grey(s.image_path))
         truth = scoring_truth(s.label)
-        record, pred_to_true = joint_record(c.joints, c.joint_confidence, truth,
-                                            match_radius(s.label.width, s.label.height))
+        radius = match_radius(s.label.width, s.label.height)
+        record, pred_to_true = joint_record(c.joints, c.joint_confidence, truth, radius)
         joints.append((s.label.subset, record))
         bodies.append((s.label.subset, body_record(c.edges, c.edge_confidence, pred_to_true, truth)))
+        if c.joint_probability is not None:
+            calibrations.append({"calibration": calibration_record(c, truth, radius)})
     out = {}
+    calibration = calibration_summary(calibrations)
+    if calibration is not None:
+        out["joint_ece"], out["edge_ece"] = calibration["joints"]["ece"], calibration["edges"]["ece"]
+        if writer is not None:
+            writer.add_scalar("val/joint_ece", out["joint_ece"], step)
+            writer.add_scalar("val/edge_ece", out["edge_ece"], step)
+            writer.add_image("val/reliability", reliability_image(calibration), step, dataformats="HWC")
     for name, per_image in (("joints", joints), ("bodies", bodies)):
         summary = detection_summary(per_image)
         out[f"{name}_ap"] = summary["ap"] or 0.0
@@ -103,6 +118,8 @@ def run_training(config: Config, progress: bool = False) -> dict:
     writer = SummaryWriter(log_dir=str(out))
     body_stats = {k: v for k, v in (getattr(model.bodies, "training", None) or {}).items()
                   if k in ("losses", "train_ap")}
+    if model.calibration is not None:  # the out-of-fold fit of the Platt maps
+        body_stats["calibration"] = dict(model.calibration.stats)
     for name, stats in (("joints", getattr(model.joints, "training_stats", None) or {}), ("bodies", body_stats)):
         for tag, values in _scalar_series(f"train/{name}", stats):
             for step, v in enumerate(values):

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from linknet.candidates import Candidates, Solution
+from linknet.config import config_from_dict
 from linknet.data.labels import Label, Sample, load_dataset, write_label
 from linknet.errors import LinknetError
 from linknet.evaluation.metrics import scoring_truth
@@ -105,11 +106,16 @@ def _load(path):
 def test_parse_conditions():
     assert parse_conditions("5") == (5,)
     assert parse_conditions("1, 5") == (1, 5)
-    assert parse_conditions("all") == tuple(range(1, 11))
+    assert parse_conditions("all") == tuple(range(1, 13))
     assert CONDITIONS[5].name == "SVM+FG / SVM4 / GRAPH-THEORETIC"
     assert CONDITIONS[9].name == "CSVM+FG / SVM6 / GRAPH-THEORETIC"
     assert CONDITIONS[10].name == "CSVM+FG / SVM7 / GRAPH-THEORETIC"
-    for bad in ("11", "0", "x", ""):
+    assert CONDITIONS[12].name == "CSVM+FG / SVM7 / GRAPH-THEORETIC / EXACT"
+    # the paper's conditions run NSGA-II even where the config names the exact search
+    exact = config_from_dict({"optimizer": {"engine": "exact"}})
+    assert CONDITIONS[5].engine_for(exact) == "fast" and CONDITIONS[11].engine_for(exact) == "exact"
+    assert CONDITIONS[5].engine_for(config_from_dict({"optimizer": {"engine": "pymoo"}})) == "pymoo"
+    for bad in ("13", "0", "x", ""):
         with pytest.raises(LinknetError):
             parse_conditions(bad)
 
@@ -275,9 +281,12 @@ def test_evaluate_script_arguments():
 
     config = script._with_eval(Config(), args, split="sketch")
     assert config.data.split == "sketch" and config.evaluate.train_images == 0
-    assert parse_conditions(args.conditions) == tuple(range(1, 11))
+    assert parse_conditions(args.conditions) == tuple(range(1, 13))
     args = script.parse_args(["--data", "d", "--out", "o", "--ground-ground-edges", "optional"])
     assert script._with_eval(Config(), args).evaluate.ground_ground_edges == "optional"
+    assert script.parse_args(["--data", "d", "--engine", "exact"]).engine == "exact"
+    with pytest.raises(SystemExit):
+        script.parse_args(["--data", "d", "--engine", "nonesuch"])
     with pytest.raises(SystemExit):
         script.parse_args(["--split", "textbook", "--data", "d"])
 

@@ -181,11 +181,18 @@ def test_shipped_model_recognizes_its_bundled_example(tmp_path, name, style):
     label = read_label(EXAMPLES / "labels" / f"{name}.json")
     result = recognize_file(_shipped_model(style), EXAMPLES / f"{name}.png", tmp_path)
     assert _correct_rank(result.solutions, label.linkage) == 1
-    # every distinct solution of the final Pareto set is written, best first: here more than
-    # SPEC's "at least the top 5"
-    written = json.loads(result.json_path.read_text())["solutions"]
+    # the five most probable mechanisms are written, best first (SPEC: "at least the top 5
+    # where that many exist"); fewer only where the exact search proves no more are valid
+    data = json.loads(result.json_path.read_text())
+    written = data["solutions"]
     assert [s["rank"] for s in written] == list(range(1, len(result.solutions) + 1))
-    assert len(written) >= 5
+    if len(written) < 5:
+        from linknet.candidates import Candidates
+        from linknet.structure.exact import ExactSearch
+
+        cands = Candidates.from_json(data["candidates"], probabilities=data["candidate_probabilities"])
+        search = ExactSearch(cands, _shipped_model(style).config.optimizer.body_prior)
+        assert len(search.solve(5)) == len(written) and not search.exhausted
     assert np.allclose(written[0]["joints"], result.top.linkage.joints)
     assert_moves_rigidly(simulate(result.top.linkage))
 

@@ -30,7 +30,10 @@ def test_train_script_writes_a_loadable_checkpoint(tiny_dataset, tmp_path):
     done = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path, timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]
     assert "val_joints_ap" in done.stdout
+    # the calibration fitted on out-of-fold detections, and its error on the validation subset
+    assert "val_joint_ece" in done.stdout and "val_edge_ece" in done.stdout
     model = load_model(run / "model.pt")
+    assert model.calibration is not None and model.calibration.stats["joint_samples"] > 0
     assert model.config.bodies.folds == 2 and model.config.joints.method == "svm"
     assert load_config(run / "config.yaml") == model.config
     assert any(p.name.startswith("events.out.tfevents") for p in run.iterdir())
@@ -53,3 +56,4 @@ def test_shipped_checkpoint_is_what_its_config_trains(style):
 
     model = load_model(ROOT / "linknet" / "models" / f"{style}.pt")
     assert config_to_dict(model.config) == config_to_dict(load_config(ROOT / "configs" / f"{style}.yaml"))
+    assert model.calibration is not None and model.calibration.joints.a > 0 and model.calibration.bodies.a > 0

@@ -36,6 +36,7 @@ SPLITS = ("textbook", "sketch")
 # Bump when this module changes what a split contains (naming, seeding, the label fields).
 DATA_VERSION = 1
 _SPLIT_CODE = {"textbook": 135, "sketch": 250}
+_PROBE_CODE = 36  # the probe sets' own random streams, apart from both splits
 
 
 def split_subsets(split: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
@@ -124,10 +125,39 @@ def generate_split(split: str, out: str | os.PathLike, config: Config, count: in
         The path of the dataset folder.
     """
 
-    out = Path(out)
     seed = int(config.data.seed if seed is None else seed)
     plan = split_plan(split, config, count)
-    key = split_key(split, config, count, seed)
+    samples = ((name, subset, *make_sample(split, index, subset, config, seed))
+               for index, (name, subset) in enumerate(plan))
+    return write_generated(out, samples, len(plan), config, split_key(split, config, count, seed),
+                           f"generate {split}", progress)
+
+
+def generate_probe_set(family: str, out: str | os.PathLike, config: Config, mechanisms: tuple[str, ...],
+                       count: int, seed: int = 0, progress: bool = True) -> Path:
+    """A SPEC dataset of ``count`` images of one probe family (:data:`render.PROBE_FAMILIES`,
+    in no split), the mechanism families ``mechanisms`` in turn, for evaluation only."""
+    if family not in render.PROBE_FAMILIES:
+        raise LinknetError(f"unknown probe family {family!r} (known: {', '.join(render.PROBE_FAMILIES)})", "<family>")
+    g = config.generator
+
+    def samples():
+        for index in range(count):
+            rng = np.random.default_rng([int(seed), _PROBE_CODE, int(index)])
+            mech = build(g, rng, mechanisms[index % len(mechanisms)])
+            rendering = render.render(mech, family, rng, g.width, g.height, scale=config.render.supersample)
+            yield f"{family}_{index:03d}", family, rendering, mech
+
+    key = {"probe": family, "mechanisms": list(mechanisms), "count": int(count), "seed": int(seed),
+           "generator": config_to_dict(g), "render": config_to_dict(config.render), "versions": _versions()}
+    return write_generated(out, samples(), count, config, key, f"generate {family}", progress)
+
+
+def write_generated(out: str | os.PathLike, samples, count: int, config: Config, key: dict, desc: str,
+                    progress: bool = True) -> Path:
+    """Write ``(name, subset, Rendering, Mechanism)`` samples as a SPEC dataset at ``out``,
+    atomically (a finished folder or none; an existing one is replaced)."""
+    out = Path(out)
     if out.exists() and not out.is_dir():
         raise LinknetError("exists and is not a folder", out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -138,9 +168,7 @@ def generate_split(split: str, out: str | os.PathLike, config: Config, count: in
         (tmp / "images").mkdir(parents=True)
         (tmp / "labels").mkdir()
         g = config.generator
-        for index, (name, subset) in enumerate(tqdm(plan, desc=f"generate {split}", unit="img",
-                                                    disable=not progress)):
-            rendering, mech = make_sample(split, index, subset, config, seed)
+        for name, subset, rendering, mech in tqdm(samples, total=count, desc=desc, unit="img", disable=not progress):
             save_image(tmp / "images" / f"{name}.png", rendering.image, compress_level=1)
             label = Label(image=f"images/{name}.png", width=g.width, height=g.height,
                           linkage=rendering.linkage, subset=subset, kind=rendering.kind,

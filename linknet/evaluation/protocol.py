@@ -36,6 +36,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from linknet.calibration import expected_calibration_error, reliability
 from linknet.candidates import Candidates, Solution
 from linknet.config import Config
 from linknet.data.datasets import cached_split, split_subsets
@@ -58,6 +59,7 @@ from linknet.evaluation.metrics import (
 from linknet.fileio import atomic_write, atomic_write_json, load_grey, read_json
 from linknet.mechanics.linkage import Linkage
 from linknet.pipeline import SubsetDetectors, prepare_image, recognize, train_subset_detectors
+from linknet.structure.exact import ENGINES
 from linknet.vision.bodies import BODY_METHODS
 from linknet.vision.joints import JOINT_METHODS, joint_variants
 
@@ -72,21 +74,33 @@ TOP_N = (1, 5)
 
 @dataclass(frozen=True)
 class Condition:
-    """One experimental condition of Table 5 (ids 1-8), or ours (9: CSVM+FG / SVM6, 10: CSVM+FG / SVM7)."""
+    """One experimental condition of Table 5 (ids 1-8, NSGA-II), or ours: 9 (CSVM+FG / SVM6), 10
+    (CSVM+FG / SVM7), and the exact search over calibrated evidence with condition 5's detectors
+    (11) and condition 10's (12)."""
 
     id: int
     joints: str       # "SVM+FG" or "CSVM+FG"
     bodies: str       # "SVM4", "SVM2", "SVM6" or "SVM7"
     constraints: str  # "naive" or "graph"
+    engine: str | None = None  # None: the config's (NSGA-II); "exact": linknet.structure.exact
+
+    def engine_for(self, config: Config) -> str:
+        """The structure search this condition runs: its own, else the config's NSGA-II engine
+        (``fast`` where the config names a direct engine such as ``exact``)."""
+        if self.engine:
+            return self.engine
+        return "fast" if ENGINES.get(config.optimizer.engine).direct else config.optimizer.engine
 
     @property
     def name(self) -> str:
-        return f"{self.joints} / {self.bodies} / {'GRAPH-THEORETIC' if self.constraints == 'graph' else 'NAIVE'}"
+        name = f"{self.joints} / {self.bodies} / {'GRAPH-THEORETIC' if self.constraints == 'graph' else 'NAIVE'}"
+        return name + (" / EXACT" if self.engine == "exact" else "")
 
 
-def _condition(id: int, joints: str, bodies: str, constraints: str) -> Condition:
+def _condition(id: int, joints: str, bodies: str, constraints: str, engine: str | None = None) -> Condition:
     """A condition named by config names (foreground-filtered ``joints``), labelled from the registries."""
-    return Condition(id, JOINT_METHODS[joints].variant(True).label, BODY_METHODS[bodies].label, constraints)
+    return Condition(id, JOINT_METHODS[joints].variant(True).label, BODY_METHODS[bodies].label, constraints,
+                     engine)
 
 
 CONDITIONS = {
@@ -95,7 +109,8 @@ CONDITIONS = {
         _condition(3, "svm", "svm2", "naive"), _condition(4, "csvm", "svm2", "naive"),
         _condition(5, "svm", "svm4", "graph"), _condition(6, "csvm", "svm4", "graph"),
         _condition(7, "svm", "svm2", "graph"), _condition(8, "csvm", "svm2", "graph"),
-        _condition(9, "csvm", "svm6", "graph"), _condition(10, "csvm", "svm7", "graph"))
+        _condition(9, "csvm", "svm6", "graph"), _condition(10, "csvm", "svm7", "graph"),
+        _condition(11, "svm", "svm4", "graph", "exact"), _condition(12, "csvm", "svm7", "graph", "exact"))
 }
 
 
@@ -107,13 +122,13 @@ def parse_conditions(text: str | Iterable[int]) -> tuple[int, ...]:
         try:
             ids = [int(p) for p in text.replace(" ", "").split(",") if p]
         except ValueError:
-            raise LinknetError(f"conditions must be 'all' or ids 1-10 separated by commas, got {text!r}",
+            raise LinknetError(f"conditions must be 'all' or ids 1-12 separated by commas, got {text!r}",
                                "--conditions") from None
     else:
         ids = [int(i) for i in text]
     bad = [i for i in ids if i not in CONDITIONS]
     if bad or not ids:
-        raise LinknetError(f"conditions must be ids 1-8 of Table 5 or 9-10 (ours), got {text!r}", "--conditions")
+        raise LinknetError(f"conditions must be ids 1-8 of Table 5 or 9-12 (ours), got {text!r}", "--conditions")
     return tuple(sorted(set(ids)))
 
 
@@ -161,7 +176,7 @@ def optimization_record(candidates: Candidates, result, truth: Truth, radius: fl
     if top is None:
         top = Linkage(np.zeros((0, 2)), [])
     steps = correction_steps(top, truth, radius)
-    return {
+    record = {
         "solvable": bool(solvable(candidates, truth, radius)),
         "solved": any(r is not None for r in runs),
         "run_ranks": runs,
@@ -172,6 +187,37 @@ def optimization_record(candidates: Candidates, result, truth: Truth, radius: fl
         "num_candidate_edges": int(len(candidates.edges)),
         "num_solutions": len(result.solutions),
     }
+    if candidates.joint_probability is not None:
+        record["calibration"] = calibration_record(candidates, truth, radius)
+    return record
+
+
+def calibration_record(candidates: Candidates, truth: Truth, radius: float) -> dict:
+    """The calibrated probability of every scored candidate joint and edge and whether it is true."""
+    m = match_joints(candidates.joints, candidates.joint_confidence, truth.linkage.joints, radius, truth.ignore_xy)
+    tp, scored = pair_truth(candidates.edges, m.pred_to_true, truth.required_edges, truth.optional_edges,
+                            candidates.edge_confidence)
+    return {"joint_p": [round(float(p), 5) for p in candidates.joint_probability[m.scored]],
+            "joint_true": [bool(t) for t in m.is_tp[m.scored]],
+            "edge_p": [round(float(p), 5) for p in candidates.edge_probability[scored]],
+            "edge_true": [bool(t) for t in np.asarray(tp)[scored]]}
+
+
+def calibration_summary(records: list[dict]) -> dict | None:
+    """Expected calibration error and reliability bins of the candidates' probabilities over
+    images (None when no record holds probabilities)."""
+    cal = [r["calibration"] for r in records if r.get("calibration")]
+    if not cal:
+        return None
+    out = {}
+    for kind in ("joint", "edge"):
+        p = np.concatenate([np.asarray(c[f"{kind}_p"], np.float64) for c in cal])
+        t = np.concatenate([np.asarray(c[f"{kind}_true"], bool) for c in cal])
+        mean_p, frac, count = reliability(p, t)
+        out[f"{kind}s"] = {"ece": expected_calibration_error(p, t), "samples": int(len(p)),
+                           "mean_probability": [_num(v) for v in mean_p], "fraction_true": [_num(v) for v in frac],
+                           "count": [int(v) for v in count]}
+    return out
 
 
 # --------------------------------------------------------------------------- pooling
@@ -218,6 +264,9 @@ def optimization_summary(per_image: list[tuple[str, dict]], top_n: Iterable[int]
         out: dict = {"images": len(recs)}
         if not recs:
             return out
+        calibration = calibration_summary(recs)
+        if calibration is not None:
+            out["calibration"] = calibration
         out["solvable"] = _mean(r["solvable"] for r in recs)
         out["solved"] = _mean(r["solved"] for r in recs)
         runs = [(r["solvable"], r["solved"], rank) for r in recs for rank in r["run_ranks"]]
@@ -226,6 +275,11 @@ def optimization_summary(per_image: list[tuple[str, dict]], top_n: Iterable[int]
             out[f"top{n}"] = _mean(hit)
             out[f"top{n}_solvable"] = _mean(h for (s, _, _), h in zip(runs, hit) if s)
             out[f"top{n}_solved"] = _mean(h for (_, s, _), h in zip(runs, hit) if s)
+        # what the recognizer writes: the merged solutions of the runs, best first
+        for n in top_n:
+            hit = [r.get("merged_rank") is not None and r["merged_rank"] <= n for r in recs]
+            out[f"merged_top{n}"] = _mean(hit)
+            out[f"merged_top{n}_solvable"] = _mean(h for r, h in zip(recs, hit) if r["solvable"])
         uer = [r["user_effort_ratio"] for r in recs]
         out["user_effort_ratio"] = _mean(uer)
         out["user_effort_ratio_std"] = float(np.std(uer))
@@ -237,7 +291,7 @@ def optimization_summary(per_image: list[tuple[str, dict]], top_n: Iterable[int]
         by_subset.setdefault(subset, []).append(rec)
     pooled = summary([rec for _, rec in per_image])
     pooled["per_subset"] = {s: summary(recs) for s, recs in sorted(by_subset.items())}
-    keys = [k for k in pooled if k not in ("images", "per_subset")]
+    keys = [k for k in pooled if k not in ("images", "per_subset", "calibration")]
     pooled["subset_mean"] = {k: _mean(v[k] for v in pooled["per_subset"].values() if v.get(k) is not None)
                              for k in keys}
     return pooled
@@ -389,6 +443,9 @@ def dataset_results(records: list[dict], radius_fraction: float) -> dict:
         "top1_solvable": opt.get("top1_solvable"), "top5_solvable": opt.get("top5_solvable"),
         "top1_solved": opt.get("top1_solved"), "top5_solved": opt.get("top5_solved"),
         "user_effort_ratio": opt.get("user_effort_ratio"),
+        "merged_top1": opt.get("merged_top1"), "merged_top1_solvable": opt.get("merged_top1_solvable"),
+        "merged_top5_solvable": opt.get("merged_top5_solvable"),
+        "calibration": opt.get("calibration"),
         "images": len(records),
         "match_radius": {"fraction_of_diagonal": radius_fraction,
                          "pixels_at_800x600": match_radius(800, 600, radius_fraction)},
@@ -497,7 +554,8 @@ def _split_image_record(detectors: SubsetDetectors, sample, index: int, subset: 
         cond = CONDITIONS[cid]
 
         def compute(cond=cond):
-            stages = detectors.stages(config, cond.joints, cond.bodies, cond.constraints, features)
+            stages = detectors.stages(config, cond.joints, cond.bodies, cond.constraints, features,
+                                      cond.engine_for(config))
             record, prediction = evaluate_image(stages, grey(), 1.0, label, truth, radius, config.train.seed + index)
             atomic_write_json(out / "predictions" / f"c{cond.id}" / f"{sample.name}.json", prediction)
             return record

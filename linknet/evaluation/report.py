@@ -11,6 +11,7 @@ import io
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
 
 from linknet.candidates import read_recognition
 from linknet.evaluation.metrics import average_precision, pr_curve
@@ -57,7 +58,7 @@ PAPER_OPTIMIZATION = {
     },
 }
 OPT_COLUMNS = ("solvable", "solved") + tuple(f"top{n}" for n in TOP_N) + ("top1_solvable",) + tuple(
-    f"top{n}_solved" for n in TOP_N) + ("user_effort_ratio",)
+    f"top{n}_solved" for n in TOP_N) + ("merged_top1_solvable", "merged_top5_solvable", "user_effort_ratio")
 
 
 def _fmt(x) -> str:
@@ -86,8 +87,9 @@ def split_markdown(results: dict) -> str:
     figure = "17" if split == "textbook" else "20"
     lines = [f"# linknet evaluation: {split} split", "",
              f"{results['images']} test images in subsets {', '.join(subsets)}; conditions "
-             f"{', '.join(map(str, results['conditions']))} of Table 5 (9 and 10 are ours: CSVM+FG joints, SVM6 "
-             "and SVM7 bodies). SVM6 and SVM7 are ours too: SVM6 is SVM4's features plus whether the "
+             f"{', '.join(map(str, results['conditions']))} of Table 5 (9 to 12 are ours: 9 and 10 CSVM+FG joints "
+             "with SVM6 and SVM7 bodies; 11 and 12 the exact search over calibrated evidence with the "
+             "detectors of 5 and 10). SVM6 and SVM7 are ours too: SVM6 is SVM4's features plus whether the "
              "pair's cheapest path passes a third joint, and that joint's confidence; SVM7 adds the "
              "mean ink along the pair's straight segment and learns on the quadratic map of the "
              "seven features. " + _radius_line(results), "",
@@ -141,8 +143,24 @@ def split_markdown(results: dict) -> str:
         for s, o in results["optimization"][str(cid)]["per_subset"].items():
             rows.append([str(cid), s, str(o["images"])] + [_fmt(o.get(k)) for k in OPT_COLUMNS])
     lines += _table(["ID", "subset", "images"] + list(OPT_COLUMNS), rows) + [""]
+    calibrated = {str(cid): results["optimization"][str(cid)].get("calibration") for cid in results["conditions"]}
+    lines += _calibration_block({f"condition {c}": v for c, v in calibrated.items() if v})
     lines += _charts_block(results)
     return "\n".join(lines) + "\n"
+
+
+def _calibration_block(calibrations: dict) -> list[str]:
+    """The expected calibration error of the candidates' probabilities, where they have them."""
+    if not calibrations:
+        return []
+    lines = ["## Calibration of the candidates' probabilities", "",
+             "Expected calibration error (10 equal bins) of the calibrated probability of every scored "
+             "candidate joint and edge that reached the structure search, against the truth; the "
+             "Platt maps were fitted on out-of-fold detections of the training images only.", ""]
+    rows = [[name, _fmt(c["joints"]["ece"]), str(c["joints"]["samples"]), _fmt(c["edges"]["ece"]),
+             str(c["edges"]["samples"])] for name, c in calibrations.items()]
+    lines += _table(["", "joint ECE", "joints", "edge ECE", "edges"], rows) + ["", "![reliability](reliability.png)", ""]
+    return lines
 
 
 def dataset_markdown(results: dict, title: str) -> str:
@@ -151,6 +169,7 @@ def dataset_markdown(results: dict, title: str) -> str:
              "No training: the given model recognizes every image. Fractions pooled over the images.", ""]
     rows = [[k, _fmt(results.get(k))] for k in ("joint_ap", "body_ap", "solvable", "solved", "top1", "top5",
                                                  "top1_solvable", "top1_solved", "top5_solved",
+                                                 "merged_top1", "merged_top1_solvable", "merged_top5_solvable",
                                                  "user_effort_ratio")]
     lines += _table(["metric", "value"], rows) + [""]
     lines += ["Per image:", ""]
@@ -160,6 +179,8 @@ def dataset_markdown(results: dict, title: str) -> str:
                      str(r["merged_rank"] or "-"), str(r["steps"]), _fmt(r["user_effort_ratio"])])
     lines += _table(["image", "joint AP", "solvable", "solved", "rank", "steps", "effort"], rows) + [""]
     lines += ["![PR curves](pr_curves.png)", ""]
+    if results.get("calibration"):
+        lines += _calibration_block({"all images": results["calibration"]})
     return "\n".join(lines) + "\n"
 
 
@@ -208,6 +229,40 @@ def optimization_chart(results: dict, path: Path) -> Path:
     return _save_figure(fig, path)
 
 
+def reliability_chart(calibrations: dict, path: Path) -> Path:
+    """Reliability diagrams ``{name: calibration summary}``: fraction true against mean predicted
+    probability per bin, joints and edges side by side, the diagonal for reference."""
+    return _save_figure(_reliability_figure(calibrations), path)
+
+
+def reliability_image(calibration: dict) -> np.ndarray:
+    """The reliability diagrams of one calibration summary as an ``(H, W, 3)`` uint8 image."""
+    buf = io.BytesIO()
+    fig = _reliability_figure({"validation": calibration})
+    fig.savefig(buf, format="png", dpi=80, bbox_inches="tight")
+    _pyplot().close(fig)
+    return np.asarray(Image.open(buf).convert("RGB"))
+
+
+def _reliability_figure(calibrations: dict):
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(9, 4))
+    for ax, kind in zip(axes, ("joints", "edges")):
+        ax.plot([0, 1], [0, 1], color="0.7", lw=1, ls="--")
+        for name, c in calibrations.items():
+            p = np.asarray([np.nan if v is None else v for v in c[kind]["mean_probability"]], np.float64)
+            f = np.asarray([np.nan if v is None else v for v in c[kind]["fraction_true"]], np.float64)
+            ok = np.isfinite(p) & np.isfinite(f)
+            ax.plot(p[ok], f[ok], marker="o", label=f"{name} (ECE {c[kind]['ece']:.3f})")
+        ax.set_xlim(0, 1)
+        ax.set_ylim(0, 1)
+        ax.set_xlabel("predicted probability")
+        ax.set_ylabel("fraction true")
+        ax.set_title(f"candidate {kind}")
+        ax.legend(fontsize=7)
+    return fig
+
+
 def pr_chart(curves: dict[str, tuple[np.ndarray, np.ndarray, float | None]], title: str, path: Path) -> Path:
     """PR curves ``{name: (precision, recall, ap)}`` in one PNG.
 
@@ -250,6 +305,10 @@ def write_split_report(results: dict, records: list[dict], out: str | Path) -> P
     optimization_chart(results, out / "optimization.png")
     pr_chart(split_curves(records, "joints"), f"Joint detection ({results['split']})", out / "pr_joints.png")
     pr_chart(split_curves(records, "bodies"), f"Body detection ({results['split']})", out / "pr_bodies.png")
+    calibrated = {f"condition {c}": results["optimization"][str(c)]["calibration"] for c in results["conditions"]
+                  if results["optimization"][str(c)].get("calibration")}
+    if calibrated:
+        reliability_chart(calibrated, out / "reliability.png")
     return atomic_write_bytes(out / "report.md", split_markdown(results).encode())
 
 
@@ -262,6 +321,8 @@ def write_dataset_report(results: dict, records: list[dict], out: str | Path, ti
         p, rc, _ = pr_curve(conf, tp, n)
         curves[kind] = (p, rc, average_precision(conf, tp, n) if n else None)
     pr_chart(curves, title, out / "pr_curves.png")
+    if results.get("calibration"):
+        reliability_chart({"all images": results["calibration"]}, out / "reliability.png")
     return atomic_write_bytes(out / "report.md", dataset_markdown(results, title).encode())
 
 

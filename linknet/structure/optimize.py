@@ -17,10 +17,12 @@ The stages, in the paper's order:
 4. NSGA-II with the parameters of Table 2 (population 200 N, as many offspring, 20 generations,
    uniform crossover 0.9, bit-flip mutation 0.1 per gene, tournaments of 0.02 of the population
    won by lower front rank then larger crowding distance), ``runs`` independent runs with
-   recorded seeds. Two engines: ``fast`` (one batched numpy loop around pymoo's own
+   recorded seeds. Two NSGA-II engines: ``fast`` (one batched numpy loop around pymoo's own
    non-dominated sorting and its crowding distance, the latter computed for all fronts at once
    and bit for bit, the population evaluated at once, repeated phenotypes evaluated once) and ``pymoo`` (stock ``pymoo.algorithms.moo.nsga2.NSGA2`` with the
-   same operators and objectives, the reference).
+   same operators and objectives, the reference). A third engine of :data:`ENGINES`, ``exact``
+   (:mod:`linknet.structure.exact`), replaces the whole stage: the k most probable mechanisms
+   under calibrated evidence, by branch and bound.
 5. Output: the distinct phenotypes (after masking) of the final first front, best first by the
    ordering rule :data:`DEFAULT_ORDERING` (the paper states none; the rules of
    :data:`ORDERING_RULES` were compared by measured top-1 accuracy on candidates made from labels,
@@ -551,10 +553,20 @@ def run_pymoo_nsga2_batch(problem: StructureProblem, params: NSGA2Parameters,
     return out
 
 
-# An engine runs a batch of independent runs: (problem, params, seeds) -> [FinalPopulation].
-ENGINES: Registry[Callable] = Registry("optimizer engine")
-ENGINES.register("fast", run_fast_nsga2_batch)
-ENGINES.register("pymoo", run_pymoo_nsga2_batch)
+@dataclass(frozen=True)
+class Engine:
+    """A structure search. A population engine (``direct`` False) runs a batch of independent
+    NSGA-II runs, ``run(problem, params, seeds) -> [FinalPopulation]``, and :func:`optimize` orders
+    their fronts; a direct engine is the whole stage, ``run(candidates, config, seed) ->
+    OptimizationResult`` (the exact search of :mod:`linknet.structure.exact`)."""
+
+    run: Callable
+    direct: bool = False
+
+
+ENGINES: Registry[Engine] = Registry("optimizer engine")
+ENGINES.register("fast", Engine(run_fast_nsga2_batch))
+ENGINES.register("pymoo", Engine(run_pymoo_nsga2_batch))
 
 # ---------------------------------------------------------------------------------------------
 # 5. Distinct solutions, ordering, ground pivots
@@ -742,18 +754,31 @@ def _mobility_search_or_frame_body(joints, edges, m, single, max_sets):
 
 
 def _mobility_search(joints, edges, m, single, g, max_sets):
-    in_body = [int(v) for v in np.flatnonzero(m.C.sum(axis=1) > 0)]
-    if g > len(single):
-        rest = [v for v in in_body if v not in single]
-        sets = (tuple(sorted(single + extra)) for extra in itertools.combinations(rest, g - len(single)))
+    return lowest_ground_set(joints, edges, m.C, tuple(single), g, max_sets=max_sets)
+
+
+def lowest_ground_set(joints, edges, C: np.ndarray, forced: tuple[int, ...], g: int, dof: int = 1,
+                      max_sets: int = 64) -> tuple[int, ...] | None:
+    """The lowest set of ``g`` ground pivots that makes the mechanism move with ``dof`` degrees of
+    freedom at the drawn pose, or None.
+
+    The sets tried hold every ``forced`` joint plus others on a body (or, with more forced joints
+    than g, consist of forced joints), at most ``max_sets`` of them; a set that pins a moving body
+    (a column of ``C`` ``(n, bodies)``) at two pivots is skipped; of the sets that pass
+    :func:`~linknet.mechanics.kinematics.kinematic_dof` the one with the largest mean y is taken.
+    """
+    in_body = [int(v) for v in np.flatnonzero(C.sum(axis=1) > 0)]
+    if g > len(forced):
+        rest = [v for v in in_body if v not in forced]
+        sets = (tuple(sorted(forced + extra)) for extra in itertools.combinations(rest, g - len(forced)))
     else:
-        sets = itertools.combinations(single, g)
+        sets = itertools.combinations(forced, g)
     good = []
     for ground in itertools.islice(sets, max_sets):
-        pinned = m.C[list(ground)].sum(axis=0)
+        pinned = C[list(ground)].sum(axis=0)
         if np.any(pinned >= 2):
             continue
-        if kinematic_dof(Linkage(joints, edges, ground)) == 1:
+        if kinematic_dof(Linkage(joints, edges, ground)) == dof:
             good.append(ground)
     if not good:
         return None
@@ -859,11 +884,22 @@ def _solution(problem: StructureProblem, present: np.ndarray, f: np.ndarray, gro
     g = infer_ground(problem.candidates.joints[keep], edges,
                      ground if feasible or ground != "mobility_search" else "single_clique_or_frame_body")
     lk = Linkage(problem.candidates.joints[keep], edges, g)
+    return Solution(lk, tuple(int(k) for k in keep), feasible, objectives_dict(f))
+
+
+def objectives_dict(f: np.ndarray) -> dict[str, float]:
+    """SPEC section 2 ``objectives`` (maximised likelihoods, as written) of minimised ``f (5,)``."""
     objectives = {"joint_likelihood": -f[0], "connection_likelihood": -f[1],
                   "residual_joints": f[2], "residual_connections": f[3], "feasibility": -f[4]}
     assert tuple(objectives) == OBJECTIVE_NAMES
-    return Solution(lk, tuple(int(k) for k in keep), feasible,
-                    {k: float(v) for k, v in objectives.items()})
+    return {k: float(v) for k, v in objectives.items()}
+
+
+def describe_search(config: OptimizerConfig) -> str:
+    """The structure search of a config, in words (for progress lines and reports)."""
+    if ENGINES.get(config.engine).direct:
+        return f"the {config.engine} search ({config.k_best} best)"
+    return f"{config.runs} NSGA-II runs ({config.engine})"
 
 
 def run_seeds(seed: int, runs: int) -> tuple[int, ...]:
@@ -888,6 +924,9 @@ def optimize(candidates: Candidates, config: OptimizerConfig, seed: int = 0,
     Returns: :class:`OptimizationResult`; with fewer than two joints or no connection there is
     nothing to optimise and every solution list is empty.
     """
+    engine = ENGINES.get(config.engine)
+    if engine.direct:
+        return engine.run(candidates, config, seed)
     seeds = run_seeds(seed, config.runs)
     common = dict(seed=int(seed), constraints=config.constraints, engine=config.engine,
                   ordering=config.ordering)
@@ -895,7 +934,6 @@ def optimize(candidates: Candidates, config: OptimizerConfig, seed: int = 0,
         return OptimizationResult((), tuple(RunResult(s, (), 0.0, 0, 0) for s in seeds), **common)
     problem = StructureProblem(candidates, config.constraints, config.min_joint_distance)
     params = NSGA2Parameters.from_config(config, candidates.num_joints)
-    engine = ENGINES.get(config.engine)
     batches = [seeds] if batched and not progress else [[s] for s in seeds]
     if progress:
         # imported here: tqdm adds about 0.2 s to the recognizer's start-up and only studies ask
@@ -906,7 +944,7 @@ def optimize(candidates: Candidates, config: OptimizerConfig, seed: int = 0,
     runs, finals = [], []
     for batch in batches:
         t0 = time.perf_counter()
-        populations = engine(problem, params, batch)
+        populations = engine.run(problem, params, batch)
         solved = [distinct_solutions(problem, p.X, p.F, config.ordering, config.ground,
                                      body_prior=config.body_prior, cache=cache) for p in populations]
         # a batch's time is shared evenly by its runs

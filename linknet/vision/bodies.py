@@ -34,13 +34,14 @@ joints match true joints (2 % of the image diagonal) that share a true edge.
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Callable, Protocol
 
 import numpy as np
 import torch
 from tqdm import tqdm
 
+from linknet.calibration import Calibration, fit_calibration
 from linknet.candidates import Candidates
 from linknet.errors import LinknetError
 from linknet.evaluation.metrics import (
@@ -470,7 +471,8 @@ def train_body_detector(images: list[np.ndarray], labels: list,
                         progress: bool = False, *, detections: list | None = None, balanced: bool = True,
                         dg_threshold: float = 0.95, tg_threshold: float = 0.25,
                         geodesic: dict | None = None, cache: dict | None = None,
-                        match_fraction: float = MATCH_FRACTION, svm_iterations: int = 200) -> BodyDetector:
+                        match_fraction: float = MATCH_FRACTION, svm_iterations: int = 200,
+                        fold: np.ndarray | None = None) -> BodyDetector:
     """Stacked training of the body detector (section 5.2.1).
 
     1. Out-of-fold joint detections of every image (:func:`stacked_joint_detections`), unless
@@ -478,13 +480,15 @@ def train_body_detector(images: list[np.ndarray], labels: list,
     2. Geodesic features and truth of every detected pair (:func:`pair_samples`; ``cache``
        memoises the features across calls).
     3. The SVM on those pairs (:func:`fit_body_detector`).
+    4. Where the fold of each image is known (``fold``, or from step 1): the calibration of both
+       detectors from out-of-fold confidences (:func:`out_of_fold_calibration`).
 
     Returns:
         The :class:`BodyDetector`; its ``training`` dict holds ``detections``, ``fold``, the pair
-        counts, the SVM objective (``losses``) and the training AP of the pairs.
+        counts, the SVM objective (``losses``), the training AP of the pairs and ``calibration``
+        (a :class:`~linknet.calibration.Calibration`, or None without folds).
     """
     body_method(method)
-    fold = None
     if detections is None:
         if train_joints is None or detect is None:
             raise ValueError("give train_joints and detect, or the out-of-fold detections")
@@ -496,5 +500,57 @@ def train_body_detector(images: list[np.ndarray], labels: list,
                                         tg_threshold=tg_threshold, geodesic=geodesic)
     x, y = samples.features(method)
     stats["train_ap"] = average_precision(detector.confidence(x), y > 0, int((y > 0).sum()))
-    detector.training = dict(stats, detections=detections, fold=fold)
+    calibration = None
+    if fold is not None and len(np.unique(fold)) >= 2:
+        calibration = out_of_fold_calibration(samples, labels, fold, method, match_fraction, svm_c=svm_c,
+                                              balanced=balanced, iterations=svm_iterations,
+                                              dg_threshold=dg_threshold, tg_threshold=tg_threshold,
+                                              geodesic=geodesic)
+    detector.training = dict(stats, detections=detections, fold=fold, calibration=calibration)
     return detector
+
+
+def _subset(samples: PairSamples, keep) -> PairSamples:
+    return PairSamples(*[[getattr(samples, f.name)[i] for i in keep] for f in fields(samples)])
+
+
+def out_of_fold_calibration(samples: PairSamples, labels: list, fold: np.ndarray, method: str,
+                            match_fraction: float = MATCH_FRACTION, **fit_options) -> Calibration | None:
+    """Platt maps of the joint and body confidences from out-of-fold detections.
+
+    The joint detections are out-of-fold already (stacking); the pairs are scored by a body
+    detector fitted on the other folds' images (:func:`fit_body_detector` with ``fit_options``).
+    Both are taken as the structure search meets them: the pairs of positive confidence (g2's
+    decision), and the joints with at least one such pair (h2). None where the out-of-fold
+    detections lack true or false examples of either kind.
+    """
+    fold = np.asarray(fold)
+    scores: list = [None] * len(fold)
+    for f in np.unique(fold):
+        inside = np.flatnonzero(fold == f)
+        outside = np.flatnonzero(fold != f)
+        detector, _ = fit_body_detector(_subset(samples, outside), method, **fit_options)
+        for i in inside:
+            feats = pair_features(samples.time[i], samples.distance[i], samples.joint_confidence[i], method,
+                                  samples.through[i], samples.segment[i])
+            scores[i] = detector.confidence(feats) if len(feats) else np.zeros(0)
+    joint_s, joint_t, pair_s, pair_t = [], [], [], []
+    for i, label in enumerate(labels):
+        xy, conf = samples.joints[i], samples.joint_confidence[i]
+        positive = scores[i] > 0
+        keep = positive & samples.scored[i]
+        pair_s.append(scores[i][keep])
+        pair_t.append(samples.is_true[i][keep])
+        connected = np.zeros(len(xy), bool)
+        connected[all_pairs(len(xy))[positive].ravel()] = True
+        truth = scoring_truth(label)
+        radius = match_radius(label.width, label.height, match_fraction)
+        match = match_joints(xy, conf, truth.linkage.joints, radius, truth.ignore_xy)
+        use = connected & match.scored
+        joint_s.append(conf[use])
+        joint_t.append(match.is_tp[use])
+    try:
+        return fit_calibration(np.concatenate(joint_s), np.concatenate(joint_t),
+                               np.concatenate(pair_s), np.concatenate(pair_t))
+    except ValueError:  # too few images for both classes: the search falls back to confidences
+        return None

@@ -20,6 +20,7 @@ from linknet.data.render.sketch import SketchPen, erased_marks, scribbles
 from linknet.data.render.software import draw_grid
 from linknet.data.render.styles import (
     FAMILIES,
+    PROBE_FAMILIES,
     SKETCHERS,
     SOFTWARE_FAMILIES,
     TEST_FAMILIES,
@@ -35,7 +36,7 @@ from linknet.mechanics.generator import Mechanism
 from linknet.mechanics.kinematics import simulate
 from linknet.mechanics.linkage import Linkage
 
-__all__ = ["Rendering", "render", "FAMILIES", "TEXTBOOK_FAMILIES", "SOFTWARE_FAMILIES", "TEST_FAMILIES",
+__all__ = ["Rendering", "render", "FAMILIES", "PROBE_FAMILIES", "TEXTBOOK_FAMILIES", "SOFTWARE_FAMILIES", "TEST_FAMILIES",
            "SKETCHERS", "TEST_SKETCHERS", "RENDER_VERSION", "style_kind"]
 
 # Bump when a change to the renderer changes its images: cached datasets are keyed on it.
@@ -69,7 +70,7 @@ def style_kind(name: str) -> str:
     """The label ``kind`` of a family or sketcher name."""
     if name in SKETCHERS:
         return "sketch"
-    return "render" if name in SOFTWARE_FAMILIES else "textbook"
+    return "render" if name in SOFTWARE_FAMILIES + PROBE_FAMILIES else "textbook"
 
 
 def _motion(mech: Mechanism, steps: int):
@@ -101,7 +102,8 @@ def render(mechanism: Mechanism, style: str | FigureStyle, rng: np.random.Genera
 
     Args:
         mechanism: the labelled mechanism (joints in pixels of a ``width`` x ``height`` image).
-        style: a name of :data:`FAMILIES` or :data:`SKETCHERS`, or a :class:`FigureStyle`
+        style: a name of :data:`FAMILIES`, :data:`PROBE_FAMILIES` or :data:`SKETCHERS`, or a
+            :class:`FigureStyle`
             (a sketch style then needs its ``hand``).
         rng: every random detail of this image is drawn from it.
         width, height: image size in pixels.

@@ -48,6 +48,7 @@ class FigureStyle:
     crank_disc_prob: float = 0.0   # the crank drawn as a disc with lightening holes
     pin_arrows_prob: float = 0.0   # small rotation arrows around the pins
     frame_link_prob: float = 0.0   # a drawn frame link between two ground pivots (labelled)
+    frame_dash_prob: float = 0.6   # how often a drawn frame link is dashed (else solid)
     dimension_prob: float = 0.0
     angle_prob: float = 0.0
     omega_prob: float = 0.0
@@ -100,11 +101,20 @@ TEXTBOOK_FAMILIES = ("capsule_classic", "grey_bars", "stick_diagram", "vector_lo
 SOFTWARE_FAMILIES = ("simulator", "plot_figure", "web_app")
 FAMILIES = TEXTBOOK_FAMILIES + SOFTWARE_FAMILIES
 TEST_FAMILIES = ("vector_loop", "plate_diagram", "web_app")
+# Probe families: drawn on request only, in no split (they test one convention, never trained on).
+# plot_dashed_frame: a plotting library's figure of a linkage, thin lines, small dot markers,
+# the frame drawn as a dashed line between the pivots and no ground symbols.
+PROBE_FAMILIES = ("plot_dashed_frame",)
 
 SKETCHERS = tuple(f"sketcher{k:02d}" for k in range(1, 26))
 TEST_SKETCHERS = ("sketcher04", "sketcher13", "sketcher22")
 
 _BASES = {
+    "plot_dashed_frame": FigureStyle(
+        family="plot_dashed_frame", kind="render", ink=(31, 119, 180), bar="line", bar_width=1.5,
+        line_width=1.5, plate="sticks", pin="dot", pin_radius=3.5, ground="none", letters=None,
+        face="sans", text_size=12, frame_link_prob=1.0, frame_dash_prob=1.0, axes="box",
+        grid="lines", grid_colour=(225, 225, 225), grid_step=50.0),
     "capsule_classic": FigureStyle(
         family="capsule_classic", kind="textbook", bar="capsule", bar_width=14, line_width=1.8,
         plate="outlined", pin="ring_dot", pin_radius=5.5, ground="hatched_base", letters="O_numbers",

@@ -534,7 +534,7 @@ def frame_link(linkage: Linkage, style: FigureStyle, rng) -> tuple[int, int] | N
 def draw_frame_link(pen, p, q, style: FigureStyle, rng) -> None:
     """The frame drawn between two ground pivots: dashed or solid, as books and students do."""
     w = max(style.line_width, 1.2)
-    if rng.random() < 0.6:
+    if rng.random() < style.frame_dash_prob:
         dashed(pen, p, q, style.ink, w, float(rng.uniform(6, 14)), float(rng.uniform(4, 8)))
     else:
         pen.stroke([p, q], style.ink, w)

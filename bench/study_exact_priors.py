@@ -1,0 +1,94 @@
+"""Choose the exact search's priors on new images of the training subsets only.
+
+    python bench/study_exact_priors.py textbook|sketch [--count 40] [--checkpoint MODEL.pt]
+
+Draws ``count`` new images of the split's *training* families (or sketchers) with a seed no
+training run uses, recognizes them with the shipped model of the split (its vision stages once
+per image, with its calibration), and runs the exact search under every pair of body prior and
+frame prior of the grid, and NSGA-II (the paper's search, five runs) for reference. Prints, per
+setting, top-1 and top-5 (of the answers written, best first) among the solvable images and the
+user effort ratio over all of them. The held-out subsets and the real drawings take no part.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from linknet.config import Config  # noqa: E402
+from linknet.data.datasets import make_sample, split_subsets  # noqa: E402
+from linknet.data.labels import Label  # noqa: E402
+from linknet.evaluation.metrics import match_radius, scoring_truth  # noqa: E402
+from linknet.evaluation.protocol import optimization_record  # noqa: E402
+from linknet.interface.recognize import load_default_model  # noqa: E402
+from linknet.fileio import save_image  # noqa: E402
+from linknet.pipeline import candidates, candidates_to_input, load_model  # noqa: E402
+from linknet.structure.optimize import optimize  # noqa: E402
+from linknet.vision.prepare import prepare_image  # noqa: E402
+
+SELECTION_SEED = 777  # no training run or evaluation draws from it
+BODY_PRIORS = (0.5, 1.0, 1.5, 2.0)
+FRAME_PRIORS = (-3.0, -1.5, 0.0)
+
+
+def selection_set(split: str, count: int):
+    """``count`` new ``(grey, label)`` images of the split's training subsets, in turn."""
+    config = Config()
+    train, _ = split_subsets(split)
+    out = []
+    for k in range(count):
+        rendering, mech = make_sample(split, k, train[k % len(train)], config, SELECTION_SEED)
+        label = Label(image="", width=config.generator.width, height=config.generator.height,
+                      linkage=rendering.linkage, extra_points=rendering.extra_points,
+                      extra={"ground_ground_edges": [list(e) for e in rendering.ground_ground_edges]})
+        out.append((rendering.image, label))
+    return out
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    p.add_argument("split", choices=["textbook", "sketch"])
+    p.add_argument("--count", type=int, default=40)
+    p.add_argument("--checkpoint", default=None)
+    args = p.parse_args(argv)
+    model = load_model(args.checkpoint) if args.checkpoint else load_default_model(args.split)
+    items = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k, (image, label) in enumerate(tqdm(selection_set(args.split, args.count), desc="vision stages",
+                                                unit="image")):
+            path = Path(tmp) / f"{k:03d}.png"
+            save_image(path, image)
+            prep = prepare_image(path)  # as `linknet recognize` reads a file
+            cands = candidates_to_input(candidates(model, prep.grey), prep)
+            items.append((cands, scoring_truth(label), match_radius(label.width, label.height)))
+    rows = []
+    settings = [(None, None)] + [(b, f) for f in FRAME_PRIORS for b in BODY_PRIORS]
+    for body_prior, frame_prior in settings:
+        if body_prior is None:  # the reference: NSGA-II (fast, five runs) and its default ordering
+            config = replace(model.config.optimizer, engine="fast")
+        else:
+            config = replace(model.config.optimizer, engine="exact", body_prior=body_prior, frame_prior=frame_prior)
+        recs = [optimization_record(c, optimize(c, config), truth, radius) for c, truth, radius in items]
+        solvable = [r for r in recs if r["solvable"]]
+        row = {"engine": config.engine, "body_prior": body_prior, "frame_prior": frame_prior, "images": len(recs),
+               "solvable": len(solvable),
+               "top1_solvable": float(np.mean([r["merged_rank"] == 1 for r in solvable])) if solvable else None,
+               "top5_solvable": float(np.mean([r["merged_rank"] is not None and r["merged_rank"] <= 5
+                                               for r in solvable])) if solvable else None,
+               "user_effort_ratio": float(np.mean([r["user_effort_ratio"] for r in recs]))}
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,448 @@
+"""The exact structure search: the k most probable mechanisms of the candidates, by branch and bound.
+
+A hypothesis is a set of rigid bodies made from the candidate edges: each body a clique of the
+candidate graph (a binary link, a ternary or quaternary plate), at most one of them the drawn
+frame (SPEC section 1: a drawn frame link is an edge; its joints are ground pivots and it pays no
+body prior), and a set of ground pivots. Its score is a log posterior, up to a constant::
+
+    sum_used_joints logit(p_j) + sum_used_edges logit(q_e) - body_prior * moving_bodies
+                               - frame_prior * frame_bodies
+
+with ``p_j``, ``q_e`` the calibrated probabilities of the candidates (:mod:`linknet.calibration`;
+every candidate is an independent Bernoulli event, used or not, so ``sum_used log p + sum_unused
+log(1 - p)`` is this sum plus a constant). Without calibrated probabilities the paper's
+normalised confidences stand in, clipped to [0.02, 0.98] as the NSGA-II ordering clips them.
+
+The hypotheses allowed (the constraints of the integer program over bodies that the issue
+describes, all enforced exactly):
+
+- every candidate edge in at most one body, so two bodies share at most one joint;
+- the chosen bodies are the maximal cliques of the chosen edges: no triangle of the candidate
+  graph has its three edges in different bodies (any clique spanning two bodies holds one);
+- at most one frame body; every used joint, frame joints included, is on a moving body; at
+  least three moving bodies;
+- Grübler's count on the moving bodies fixes the number of ground pivots g, ``3 B - 2 sum_b |b|
+  + 2 U - 2 g = dof`` (U used joints); every joint on a single moving body (a free end) and every
+  frame joint is a pivot, and g >= 2;
+- the GRAPH-THEORETIC constraints of Appendix A on the moving bodies (connected, no zero-DOF
+  subgraph), and one numerical degree of freedom at the drawn pose with the pivots chosen by
+  :func:`~linknet.structure.optimize.lowest_ground_set` (the lowest qualifying set; figures draw
+  the frame under the mechanism).
+
+Search: branch and bound over the candidate bodies (each in as a moving body, in as the frame,
+or out), bodies grouped joint by joint so that each joint is soon *closed* (every body holding
+it decided). A branch is cut when (a) its score plus the most the undecided bodies that share
+no edge with it could add (their positive evidence, each new joint's positive log-odds once)
+cannot beat the k-th best valid hypothesis found, or (b) a closed joint breaks Appendix A's
+zero-DOF test (two free ends share a body with one joint: a body pinned at two pivots, a dyad
+between two), which no later body can repair. The first pass only looks above a floor 4 nats
+below the best case, then 8, 16, ... until k answers are found or nothing is left. The answers
+are the k best distinct edge sets, best first; of two equal ones (the same loop with another
+link as the frame) the one with the lower pivots. Exactness is tested against brute force.
+
+An integer program with ``scipy.optimize.milp`` (HiGHS) was tried first, with the constraints
+above linear and the k best found by no-good cuts: each program took 0.05-1 s on this machine's
+label-made six-bars (HiGHS's root work, 1-20 nodes), and k = 5 answers needed 5-20 programs, so
+several seconds an image; the branch and bound is tens of milliseconds on the same candidates.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
+
+import networkx as nx
+import numpy as np
+
+from linknet.candidates import Candidates, Solution
+from linknet.mechanics.linkage import Linkage
+from linknet.structure.constraints import graph_theoretic_constraints
+from linknet.structure.optimize import (
+    ENGINES,
+    Engine,
+    OptimizationResult,
+    Phenotype,
+    RunResult,
+    StructureProblem,
+    infer_ground,
+    lowest_ground_set,
+    normalised_confidence,
+    objectives_dict,
+    optimize,
+)
+
+if TYPE_CHECKING:
+    from linknet.config import OptimizerConfig
+
+# scores within this many nats are equal
+TIE = 1e-9
+# the search's budgets (each about 1-2 s on this project's machine); see exact_optimize
+MAX_NODES = 60_000
+MAX_WORK = 1_500_000
+# the search that answers when the budgets run out first
+FALLBACK_ENGINE = "fast"
+# the NSGA-II ordering's clip of normalised confidences, for candidates without probabilities
+UNCALIBRATED_CLIP = 0.02
+
+
+def candidate_log_odds(candidates: Candidates) -> tuple[np.ndarray, np.ndarray]:
+    """``(joints (N,), edges (M,))``: the log-odds of each candidate being true."""
+    def log_odds(prob, conf):
+        if prob is None:
+            prob = np.clip(normalised_confidence(conf), UNCALIBRATED_CLIP, 1 - UNCALIBRATED_CLIP)
+        p = np.asarray(prob, np.float64)
+        return np.log(p) - np.log1p(-p)
+
+    return (log_odds(candidates.joint_probability, candidates.joint_confidence),
+            log_odds(candidates.edge_probability, candidates.edge_confidence))
+
+
+@dataclass(frozen=True, eq=False)
+class Hypothesis:
+    """One mechanism of the exact search, in candidate indices.
+
+    ``edge_present`` ``(M,)`` bool; ``bodies`` the chosen bodies (joint tuples, the frame
+    included); ``frame`` the frame body or None; ``ground`` the pivots; ``log_posterior`` its
+    score in nats (up to the constant shared by every hypothesis of the image).
+    """
+
+    edge_present: np.ndarray
+    bodies: tuple[tuple[int, ...], ...]
+    frame: tuple[int, ...] | None
+    ground: tuple[int, ...]
+    log_posterior: float
+
+
+class ExactSearch:
+    """The k most probable valid hypotheses of one image's candidates (module docstring).
+
+    Args:
+        candidates: joints and edges, with calibrated probabilities where the model has them.
+        body_prior, frame_prior: nats a moving body and the frame body cost.
+        dof: the mechanism's degrees of freedom.
+        max_body_joints: the largest plate considered (a clique of that many joints).
+        constraints: "graph" checks Appendix A's constraints on each answer; "naive" does not.
+        max_nodes, max_work: budgets of search nodes and of bodies read by the bound (the cost
+            of a node grows with the bodies left); a search that spends either returns the best
+            found so far and says so (``exhausted``). Both are counts, so a result never depends
+            on the machine's speed.
+        max_ground: the most ground pivots a mechanism may have.
+    """
+
+    def __init__(self, candidates: Candidates, body_prior: float = 1.5, frame_prior: float = 0.0,
+                 dof: int = 1, max_body_joints: int = 4, constraints: str = "graph",
+                 max_bodies: int = 1000, max_nodes: int = 400_000, max_ground: int = 4,
+                 max_work: int = 10**9):
+        self.candidates = candidates
+        n, e = candidates.num_joints, candidates.edges
+        self.n, self.m = n, len(e)
+        self.edge_index = {(int(i), int(j)): k for k, (i, j) in enumerate(e.tolist())}
+        graph = nx.Graph()
+        graph.add_nodes_from(range(n))
+        graph.add_edges_from(self.edge_index)
+        bodies = []
+        for clique in nx.enumerate_all_cliques(graph):
+            if len(clique) > max_body_joints or len(bodies) >= max_bodies:
+                break
+            if len(clique) >= 2:
+                bodies.append(tuple(sorted(int(v) for v in clique)))
+        self.joint_odds, self.edge_odds = candidate_log_odds(candidates)
+        self.body_prior, self.frame_prior, self.dof = float(body_prior), float(frame_prior), int(dof)
+        self.constraints = constraints
+        self.max_nodes, self.max_work, self.work = int(max_nodes), int(max_work), 0
+        self.max_ground = int(max_ground)
+        self.exhausted = False
+        self.nodes = 0
+        edges_of = [[self.edge_index[(a, b)] for k, a in enumerate(body) for b in body[k + 1:]] for body in bodies]
+        evidence = np.array([self.edge_odds[es].sum() for es in edges_of]) if bodies else np.zeros(0)
+        # The search decides the bodies joint by joint (joints of fewest candidate edges first,
+        # the bodies of each most valuable first), so that every joint is soon closed: all its
+        # bodies decided, its number of moving bodies final, and whether it must be a ground
+        # pivot known (see _close).
+        best = [max(ev - self.body_prior, ev - self.frame_prior)
+                + sum(max(0.0, self.joint_odds[j]) for j in body) for ev, body in zip(evidence, bodies)]
+        rank = np.empty(n, np.int64)
+        rank[sorted(range(n), key=lambda j: (graph.degree[j], j))] = np.arange(n)
+        order = sorted(range(len(bodies)), key=lambda i: (max(rank[j] for j in bodies[i]), -best[i]))
+        self.bodies = [bodies[i] for i in order]
+        self.body_edges = [edges_of[i] for i in order]
+        self.evidence = [float(evidence[i]) for i in order]
+        self.mask = [sum(1 << k for k in es) for es in self.body_edges]
+        last = {j: b for b, body in enumerate(self.bodies) for j in body}
+        self.closes = [[] for _ in self.bodies]
+        for j, b in last.items():
+            self.closes[b].append(j)
+        # the other two edges of every triangle through an edge of the body and not inside it
+        triangles = [[] for _ in self.bodies]
+        for b, body in enumerate(self.bodies):
+            inside = set(body)
+            for (i, j) in ((a, c) for k, a in enumerate(body) for c in body[k + 1:]):
+                for w in set(graph[i]) & set(graph[j]):
+                    if w in inside:
+                        continue
+                    triangles[b].append((1 << self.edge_index[_pair(i, w)]) | (1 << self.edge_index[_pair(j, w)]))
+        self.triangles = triangles
+        # The bound (see _bound): a body's gain (evidence above its prior) and cost (below it); a
+        # joint's odds less the cheapest share of a body's cost it must bear to be used at all
+        values = [float(evidence[i]) - self.body_prior for i in order]
+        self.gain = [max(0.0, v) for v in values]
+        shares = [[] for _ in range(n)]
+        for v, body in zip(values, self.bodies):
+            for j in body:
+                shares[j].append(max(0.0, -v) / len(body))
+        two = [sorted(sh)[:2] + [np.inf] * (2 - min(len(sh), 2)) for sh in shares]
+        self.joint_mask = [sum(1 << j for j in body) for body in self.bodies]
+        # a joint on two bodies bears two shares; a ground pivot may bear one (at most max_ground)
+        self.positive_odds = [max(0.0, float(w) - a - b) if np.isfinite(b) else 0.0
+                              for w, (a, b) in zip(self.joint_odds, two)]
+        self.ground_odds = [max(0.0, float(w) - a) - t if np.isfinite(a) else 0.0
+                            for w, (a, _), t in zip(self.joint_odds, two, self.positive_odds)]
+        self.frame_relief = max(0.0, self.body_prior - self.frame_prior)
+        self.joint_odds = [float(v) for v in self.joint_odds]
+
+    def solve(self, k: int = 5) -> list[Hypothesis]:
+        """The ``k`` best valid hypotheses (distinct edge sets), best first; fewer when fewer exist.
+
+        Branch and bound over the bodies joint by joint (module docstring); a search that spends
+        its node budget returns the best found and sets ``exhausted``.
+        """
+        self._found: dict[int, Hypothesis] = {}
+        self._k = k
+        if not self.bodies:
+            return []
+        # one frame of _dfs and one of _next per body decided, a few more per leaf
+        limit = sys.getrecursionlimit()
+        sys.setrecursionlimit(max(limit, 2 * len(self.bodies) + 200))
+        try:
+            return self._passes(k)
+        finally:
+            sys.setrecursionlimit(limit)
+
+    def _passes(self, k: int) -> list[Hypothesis]:
+        top = self._bound(0, 0, 0, False)
+        worst = (sum(abs(v) for v in self.evidence) + float(np.abs(self.joint_odds).sum())
+                 + len(self.bodies) * max(self.body_prior, self.frame_prior))
+        step = 4.0
+        while True:
+            # a pass looks only above a floor (4 nats below the best case, then 8, 16, ...): the
+            # body sets that score high but are invalid are met once, not under every other
+            self._kth = top - step
+            self._found = {h_key: h for h_key, h in self._found.items() if h.log_posterior > self._kth}
+            self._floor = self._kth
+            self._touch = [0] * self.n
+            self._dfs(0, 0, 0.0, [0] * self.n, 0, None, [])
+            if len(self._found) >= k or self._floor < top - worst or self.exhausted:
+                break
+            step *= 2
+        return sorted(self._found.values(), key=lambda h: -h.log_posterior)[:k]
+
+    def _bound(self, b: int, used: int, touched: int, has_frame: bool) -> float:
+        """The most the bodies from ``b`` on can add to a branch that took the ``used`` edges,
+        the ``touched`` joints and (``has_frame``) a frame.
+
+        Their score is ``sum_new_joints w_j + sum_new_bodies (e_b - prior)``; each body's cost
+        ``max(0, prior - e_b)`` split evenly over its joints, and every new joint on at least one
+        new body, it is at most the positive gains of the bodies sharing no edge with ``used``,
+        plus, for each joint they could bring, ``max(0, w_j - its two cheapest shares)`` (a pin
+        joins two bodies), plus for at most ``max_ground`` of them what bearing one share only
+        would add (a ground pivot may sit on one body), plus once the difference of the body and
+        frame priors while no frame is taken."""
+        total, joints = (0.0 if has_frame else self.frame_relief), 0
+        for gain, mask, jm in zip(self.gain[b:], self.mask[b:], self.joint_mask[b:]):
+            if not used & mask:
+                total += gain
+                joints |= jm
+        joints &= ~touched
+        relief = []
+        while joints:
+            low = joints & -joints
+            j = low.bit_length() - 1
+            total += self.positive_odds[j]
+            if self.ground_odds[j] > 0:
+                relief.append(self.ground_odds[j])
+            joints ^= low
+        if relief:
+            total += sum(sorted(relief)[-self.max_ground:])
+        return total
+
+    def _dfs(self, b: int, used: int, score: float, counts: list, moving: int, frame, chosen) -> None:
+        self.nodes += 1
+        self.work += len(self.bodies) - b  # what the bound below reads
+        if self.nodes > self.max_nodes or self.work > self.max_work:
+            self.exhausted = True
+            return
+        if b == len(self.bodies):
+            self._leaf(used, score, counts, moving, frame, chosen)
+            return
+        if score + self._bound(b, used, self._touched(counts, frame), frame is not None) <= self._kth:
+            return
+        body, mask = self.bodies[b], self.mask[b]
+        if not (used & mask) and not any(used & t == t for t in self.triangles[b]):
+            new = sum(self.joint_odds[j] for j in body if counts[j] == 0 and not (frame is not None and j in frame))
+            for j in body:
+                counts[j] += 1
+            chosen.append(b)
+            self._next(b, used | mask, score + self.evidence[b] - self.body_prior + new, counts,
+                       moving + 1, frame, chosen)
+            for j in body:
+                counts[j] -= 1
+            if frame is None:
+                new_f = sum(self.joint_odds[j] for j in body if counts[j] == 0)
+                self._next(b, used | mask, score + self.evidence[b] - self.frame_prior + new_f, counts,
+                           moving, body, chosen)
+            chosen.pop()
+        self._next(b, used, score, counts, moving, frame, chosen)
+
+    def _next(self, b: int, used, score, counts, moving, frame, chosen) -> None:
+        """Close the joints whose last body was ``b``, then go on to body ``b + 1``.
+
+        A closed frame joint must carry a moving body. A closed joint on exactly one moving body
+        is a free end (it must be a ground pivot). Appendix A's constraint 3 counts, for every
+        joint k, the free ends that share a body with it (k itself included when it is one): two
+        make a zero-DOF subgraph (a body pinned at two pivots, a dyad between two). Bodies
+        decided later cannot lower that count: prune."""
+        if frame:
+            for j in self.closes[b]:
+                if j in frame and counts[j] == 0:
+                    return
+        touch = self._touch
+        touched = []
+        ok = True
+        for j in self.closes[b]:
+            if counts[j] != 1:
+                continue
+            for c in chosen:
+                body = self.bodies[c]
+                if body is not frame and j in body:
+                    for k in body:
+                        touch[k] += 1
+                        touched.append(k)
+                        ok &= touch[k] < 2
+        if ok:
+            self._dfs(b + 1, used, score, counts, moving, frame, chosen)
+        for k in touched:
+            touch[k] -= 1
+
+    def _touched(self, counts: list, frame) -> int:
+        mask = sum(1 << j for j, c in enumerate(counts) if c)
+        return mask | (sum(1 << j for j in frame) if frame else 0)
+
+    def _leaf(self, used: int, score: float, counts: list, moving: int, frame, chosen) -> None:
+        old = self._found.get(used)
+        if score <= self._kth or moving < 3 or (old is not None and old.log_posterior > score + TIE):
+            return
+        frame_joints = set(frame or ())
+        if any(counts[j] == 0 for j in frame_joints):
+            return  # a frame pivot that carries no moving body
+        bodies = [self.bodies[b] for b in chosen if self.bodies[b] != frame]
+        joints = sorted({j for body in bodies for j in body})
+        forced = tuple(sorted({j for j in joints if counts[j] == 1} | frame_joints))
+        g2 = 3 * moving - 2 * sum(len(body) for body in bodies) + 2 * len(joints) - self.dof
+        if g2 % 2 or g2 // 2 < max(2, len(forced)) or g2 // 2 > self.max_ground:
+            return
+        hyp = self._valid(used, score, bodies, frame, joints, forced, g2 // 2)
+        if hyp is not None and (old is None or hyp.log_posterior > old.log_posterior + TIE
+                                or self._lower(hyp) > self._lower(old)):
+            # one answer per edge set: the most probable; of equals (the same loop with another
+            # link as the drawn frame), the one whose pivots lie lowest in the image
+            self._found[used] = hyp
+            if len(self._found) >= self._k:
+                self._kth = max(self._floor, sorted(h.log_posterior for h in self._found.values())[-self._k])
+
+    def _lower(self, hyp: Hypothesis) -> float:
+        return float(self.candidates.joints[list(hyp.ground), 1].mean())
+
+    def _valid(self, used, score, bodies, frame, joints, forced, g) -> Hypothesis | None:
+        present = np.array([(used >> e) & 1 for e in range(self.m)], bool)
+        edges = [tuple(int(v) for v in self.candidates.edges[e]) for e in np.flatnonzero(present)]
+        if not nx.is_connected(nx.Graph(edges)):
+            return None
+        moving_edges = [e for e in edges if not (frame and e[0] in frame and e[1] in frame)]
+        if self.constraints == "graph" and not graph_theoretic_constraints(self.n, moving_edges).all():
+            return None
+        index = {c: k for k, c in enumerate(joints)}
+        local = [(index[i], index[j]) for i, j in edges]
+        C = np.zeros((len(joints), len(bodies)), np.int64)
+        for c, body in enumerate(bodies):
+            C[[index[j] for j in body], c] = 1
+        ground = lowest_ground_set(self.candidates.joints[joints], local, C,
+                                   tuple(index[j] for j in forced), g, self.dof)
+        if ground is None:
+            return None
+        return Hypothesis(present, tuple(bodies) + ((frame,) if frame else ()), frame,
+                          tuple(joints[v] for v in ground), float(score))
+
+
+def _pair(a: int, b: int) -> tuple[int, int]:
+    return (a, b) if a < b else (b, a)
+
+
+def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int = 0) -> OptimizationResult:
+    """h3 by the exact engine: the ``config.k_best`` most probable mechanisms, best first.
+
+    Deterministic (``seed`` is recorded only, or seeds the fallback); one :class:`RunResult` holds
+    the answers. Where the budgets :data:`MAX_NODES`, :data:`MAX_WORK` run out before any valid
+    mechanism is found (dense candidate graphs of many confident false joints), NSGA-II
+    (:data:`FALLBACK_ENGINE`, five runs, its default ordering) gives the answers instead and
+    ``extra["fallback"]`` says so. Where no hypothesis meets the constraints at all, the one
+    answer is the evidence alone, marked infeasible: every candidate edge more likely true
+    than not (the single most likely one where none is), pivots by the frame-body rule, so the
+    user starts from what the detectors saw. ``extra`` records each answer's log posterior, the
+    search nodes and whether the budget ran out (then the answers are the best found, not
+    proven best).
+    """
+    t0 = time.perf_counter()
+    solutions: list[Solution] = []
+    extra: dict = {"log_posterior": [], "nodes": 0, "exhausted": False}
+    if candidates.num_joints >= 2 and len(candidates.edges):
+        search = ExactSearch(candidates, config.body_prior, config.frame_prior, config.dof,
+                             config.max_body_joints, config.constraints, max_nodes=MAX_NODES,
+                             max_work=MAX_WORK)
+        problem = StructureProblem(candidates, config.constraints, config.min_joint_distance)
+        for hyp in search.solve(config.k_best):
+            solutions.append(hypothesis_solution(problem, hyp))
+            extra["log_posterior"].append(hyp.log_posterior)
+        extra.update(nodes=search.nodes, exhausted=search.exhausted)
+        if not solutions and search.exhausted:
+            # the budget ran out before any valid mechanism: the paper's search takes over
+            fallback = optimize(candidates, replace(config, engine=FALLBACK_ENGINE), seed)
+            solutions = list(fallback.solutions)
+            extra["fallback"] = FALLBACK_ENGINE
+        if not solutions:
+            solutions.append(evidence_solution(problem, search.edge_odds))
+    seconds = time.perf_counter() - t0
+    run = RunResult(int(seed), tuple(solutions), seconds, len(solutions), len(solutions))
+    return OptimizationResult(tuple(solutions), (run,), int(seed), config.constraints, "exact",
+                              "log_posterior", extra)
+
+
+def evidence_solution(problem: StructureProblem, edge_odds: np.ndarray) -> Solution:
+    """The infeasible answer of the evidence alone (see :func:`exact_optimize`)."""
+    present = np.asarray(edge_odds) > 0
+    if not present.any():
+        present[int(np.argmax(edge_odds))] = True
+    used = (present[None, :].astype(np.float32) @ problem.incidence) > 0
+    f = problem._objectives(Phenotype(used, used, present[None, :]))[0]
+    keep = np.flatnonzero(used[0])
+    index = {int(c): k for k, c in enumerate(keep)}
+    edges = [(index[int(i)], index[int(j)]) for i, j in problem.edges[present]]
+    joints = problem.candidates.joints[keep]
+    ground = infer_ground(joints, edges, "single_clique_or_frame_body")
+    return Solution(Linkage(joints, edges, ground), tuple(int(k) for k in keep), False, objectives_dict(f))
+
+
+def hypothesis_solution(problem: StructureProblem, hyp: Hypothesis) -> Solution:
+    """A :class:`Solution` of a hypothesis, with the paper's five objectives of its edges."""
+    present = hyp.edge_present[None, :]
+    used = (present.astype(np.float32) @ problem.incidence) > 0
+    f = problem._objectives(Phenotype(used, used, present))[0]
+    keep = np.flatnonzero(used[0])
+    index = {int(c): k for k, c in enumerate(keep)}
+    edges = [(index[int(i)], index[int(j)]) for i, j in problem.edges[hyp.edge_present]]
+    lk = Linkage(problem.candidates.joints[keep], edges, [index[g] for g in hyp.ground])
+    return Solution(lk, tuple(int(k) for k in keep), True, objectives_dict(f))
+
+
+ENGINES.register("exact", Engine(exact_optimize, direct=True))

@@ -1,0 +1,55 @@
+import numpy as np
+import pytest
+
+from linknet.calibration import Calibration, Platt, expected_calibration_error, fit_calibration, reliability
+
+
+def _logistic_sample(a, b, n=20000, seed=0):
+    rng = np.random.default_rng(seed)
+    s = rng.normal(0.0, 2.0, n)
+    y = rng.random(n) < 1 / (1 + np.exp(-(a * s + b)))
+    return s, y
+
+
+def test_platt_recovers_a_logistic_map():
+    s, y = _logistic_sample(1.7, -0.8)
+    p = Platt.fit(s, y)
+    assert p.a == pytest.approx(1.7, rel=0.08) and p.b == pytest.approx(-0.8, abs=0.08)
+    assert expected_calibration_error(p(s), y) < 0.02
+
+
+def test_platt_is_monotone_and_never_certain():
+    s = np.array([-3.0, -1.0, 0.5, 2.0, 4.0] * 10)
+    y = s > 0  # separable: an unsmoothed fit would run to probabilities of exactly 0 and 1
+    p = Platt.fit(s, y)
+    probs = p(np.linspace(-50, 50, 101))
+    assert np.all(np.diff(probs) >= 0) and probs.min() > 0 and probs.max() < 1
+    assert np.isfinite(p.log_odds([-1e6, 1e6])).all()
+
+
+def test_platt_needs_both_classes():
+    with pytest.raises(ValueError, match="true and false"):
+        Platt.fit([1.0, 2.0], [True, True])
+
+
+def test_an_overconfident_map_has_a_large_calibration_error():
+    s, y = _logistic_sample(1.0, 0.0, seed=1)
+    good = Platt.fit(s, y)
+    assert expected_calibration_error(Platt(5.0, 0.0)(s), y) > 3 * expected_calibration_error(good(s), y)
+
+
+def test_reliability_bins():
+    p = np.array([0.05, 0.05, 0.95, 0.95, 0.55])
+    y = np.array([False, False, True, False, True])
+    mean_p, frac, count = reliability(p, y, bins=10)
+    assert count.tolist() == [2, 0, 0, 0, 0, 1, 0, 0, 0, 2]
+    assert frac[0] == 0 and frac[9] == 0.5 and np.isnan(frac[1])
+    assert expected_calibration_error(p, y) == pytest.approx((2 * 0.05 + 0.45 + 2 * 0.45) / 5)
+
+
+def test_calibration_state_round_trip():
+    s, y = _logistic_sample(1.2, 0.3)
+    c = fit_calibration(s, y, s * 2, y)
+    back = Calibration.from_state(c.to_state())
+    assert back.joints == c.joints and back.bodies == c.bodies
+    assert back.stats["joint_samples"] == len(s) and back.stats["pair_ece"] < 0.05

@@ -1,0 +1,155 @@
+import itertools
+
+import numpy as np
+import pytest
+from test_constraints import four_bar, stephenson_six_bar, watt_six_bar
+
+from bench.bench_optimize import noisy_candidates
+
+from linknet.candidates import Candidates
+from linknet.config import OptimizerConfig
+from linknet.structure.exact import ExactSearch, candidate_log_odds, exact_optimize
+from linknet.structure.optimize import candidate_edges, optimize
+
+EXACT = OptimizerConfig(engine="exact")
+
+
+def calibrated(lk, rng, false_joints=2, true_p=0.9, false_p=0.2, frame=None):
+    """Label-made candidates of ``lk`` with probabilities (true ones high, false ones low);
+    ``frame``: a drawn frame link, added as a confident candidate edge."""
+    c, index = noisy_candidates(lk, rng, false_joints=false_joints)
+    true_joints = set(index.tolist())
+    true_edges = {tuple(sorted((int(index[i]), int(index[j])))) for i, j in lk.edges}
+    edges = [tuple(e) for e in c.edges.tolist()]
+    if frame is not None:
+        f = tuple(sorted((int(index[frame[0]]), int(index[frame[1]]))))
+        true_edges.add(f)
+        if f not in edges:
+            edges.append(f)
+    edges = sorted(edges)
+    jp = np.where([j in true_joints for j in range(c.num_joints)], true_p, false_p)
+    ep = np.where([e in true_edges for e in edges], true_p, false_p)
+    return Candidates(c.joints, jp, edges, ep, jp, ep), frozenset(true_edges)
+
+
+def test_log_odds_are_the_calibrated_probabilities():
+    c, _ = calibrated(four_bar(), np.random.default_rng(0))
+    jo, eo = candidate_log_odds(c)
+    assert np.allclose(jo, np.log(c.joint_probability / (1 - c.joint_probability)))
+    assert np.allclose(eo, np.log(c.edge_probability / (1 - c.edge_probability)))
+
+
+@pytest.mark.parametrize("make", [four_bar, watt_six_bar, stephenson_six_bar])
+def test_the_truth_ranks_first(make):
+    for seed in range(3):
+        c, truth = calibrated(make(), np.random.default_rng(seed))
+        res = optimize(c, EXACT, seed=0)
+        assert candidate_edges(res.solutions[0]) == truth
+        assert res.engine == "exact" and len(res.runs) == 1
+
+
+def test_a_six_bar_is_not_the_four_bar_inside_it():
+    # the two joints outside the inner four-bar are weak (p = 0.35, as a proposal at the margin
+    # is once calibrated); their edges are confident: the six-bar still wins
+    lk = watt_six_bar()
+    c, truth = calibrated(lk, np.random.default_rng(3), false_joints=1)
+    jp = c.joint_probability.copy()
+    degree = np.bincount(np.asarray(sorted(truth)).ravel(), minlength=c.num_joints)
+    weak = [j for j in range(c.num_joints) if degree[j] == 2][:2]
+    jp[weak] = 0.35
+    c = Candidates(c.joints, c.joint_confidence, c.edges, c.edge_confidence, jp, c.edge_probability)
+    assert candidate_edges(optimize(c, EXACT).solutions[0]) == truth
+
+
+def test_a_drawn_frame_link_is_the_frame_body():
+    lk = four_bar()  # pivots 0 and 3
+    c, truth = calibrated(lk, np.random.default_rng(1), frame=(0, 3))
+    res = exact_optimize(c, EXACT)
+    top = res.solutions[0]
+    assert candidate_edges(top) == truth and len(truth) == 4
+    # the frame's two joints are the ground pivots; the animation moves the real crank
+    frame_joints = {top.candidate_joints[g] for g in top.linkage.ground}
+    assert len(top.linkage.ground) == 2 and frame_joints == _pivots(c, lk)
+    assert top.linkage.mobility() == 1
+
+
+def _pivots(c, lk):
+    # candidate indices of the label's ground pivots (candidates keep the label's positions)
+    return {int(np.argmin(np.linalg.norm(c.joints - lk.joints[g], axis=1))) for g in lk.ground}
+
+
+def test_answers_are_distinct_and_best_first():
+    c, _ = calibrated(stephenson_six_bar(), np.random.default_rng(2), false_joints=3)
+    res = exact_optimize(c, EXACT)
+    scores = res.extra["log_posterior"]
+    assert len(res.solutions) == 5 and scores == sorted(scores, reverse=True)
+    assert len({candidate_edges(s) for s in res.solutions}) == 5
+    assert all(s.feasible and s.linkage.mobility() == 1 for s in res.solutions)
+
+
+def brute_force(search: ExactSearch, k: int):
+    """Every body set (each body in as moving or frame, or out) through the search's own leaf
+    test, with no pruning: the k best valid hypotheses."""
+    search._found, search._k, search._kth, search._floor = {}, 10**9, -np.inf, -np.inf
+    B = len(search.bodies)
+    for r in range(B + 1):
+        for chosen in itertools.combinations(range(B), r):
+            used, ok = 0, True
+            for b in chosen:
+                ok &= not used & search.mask[b]
+                used |= search.mask[b]
+            for b in chosen:  # no triangle across bodies
+                ok &= not any(used & t == t for t in search.triangles[b])
+            if not ok:
+                continue
+            for frame in (None,) + chosen:
+                counts = [0] * search.n
+                for b in chosen:
+                    if search.bodies[b] != (search.bodies[frame] if frame is not None else None):
+                        for j in search.bodies[b]:
+                            counts[j] += 1
+                joints = {j for b in chosen for j in search.bodies[b]}
+                score = sum(search.joint_odds[j] for j in joints) + sum(
+                    search.evidence[b] - (search.frame_prior if b == frame else search.body_prior) for b in chosen)
+                moving = len(chosen) - (frame is not None)
+                fbody = search.bodies[frame] if frame is not None else None
+                search._leaf(used, score, counts, moving, fbody, list(chosen))
+    return sorted(search._found.values(), key=lambda h: -h.log_posterior)[:k]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_branch_and_bound_equals_brute_force(seed):
+    rng = np.random.default_rng(seed)
+    lk = [four_bar, watt_six_bar][seed % 2]()
+    c, _ = noisy_candidates(lk, rng, false_joints=1 + seed % 2)
+    c = Candidates(c.joints, c.joint_confidence, c.edges, c.edge_confidence,
+                   np.clip(rng.uniform(0.05, 0.95, c.num_joints), 0.05, 0.95),
+                   np.clip(rng.uniform(0.05, 0.95, len(c.edges)), 0.05, 0.95))
+    fast = ExactSearch(c).solve(5)
+    slow = brute_force(ExactSearch(c), 5)
+    assert [h.log_posterior for h in fast] == pytest.approx([h.log_posterior for h in slow])
+    assert [h.edge_present.tolist() for h in fast] == [h.edge_present.tolist() for h in slow]
+
+
+def test_without_a_valid_mechanism_the_answer_is_the_evidence():
+    # a bare chain of two links and a weak third: no 1-DOF mechanism of three moving bodies
+    # exists; the one answer is what the detectors saw (the likely edges), marked infeasible
+    p = np.array([0.9, 0.9, 0.9])
+    c = Candidates([[0, 0], [100, 0], [200, 0]], [1, 1, 1], [(0, 1), (0, 2), (1, 2)], [1, 0.1, 1],
+                   p, np.array([0.9, 0.2, 0.8]))
+    res = optimize(c, EXACT)
+    assert len(res.solutions) == 1 and not res.solutions[0].feasible
+    assert candidate_edges(res.solutions[0]) == {(0, 1), (1, 2)}
+    assert res.extra["log_posterior"] == [] and not res.extra["exhausted"]
+
+
+def test_a_spent_budget_hands_over_to_nsga2(monkeypatch):
+    from linknet.structure import exact
+
+    c, truth = calibrated(watt_six_bar(), np.random.default_rng(0))
+    monkeypatch.setattr(exact, "MAX_NODES", 3)  # spent before any leaf
+    small = OptimizerConfig(engine="exact", population_factor=40, generations=12, runs=2)
+    res = optimize(c, small, seed=4)
+    assert res.extra["exhausted"] and res.extra["fallback"] == "fast"
+    nsga = optimize(c, OptimizerConfig(engine="fast", population_factor=40, generations=12, runs=2), seed=4)
+    assert [candidate_edges(s) for s in res.solutions] == [candidate_edges(s) for s in nsga.solutions]
