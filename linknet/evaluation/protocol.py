@@ -205,9 +205,9 @@ def calibration_record(candidates: Candidates, truth: Truth, radius: float) -> d
 
 def calibration_summary(records: list[dict]) -> dict | None:
     """Expected calibration error and reliability bins of the candidates' probabilities over
-    images (None when no record holds probabilities)."""
+    images (None unless every record holds them)."""
     cal = [r["calibration"] for r in records if r.get("calibration")]
-    if not cal:
+    if not cal or len(cal) < len(records):
         return None
     out = {}
     for kind in ("joint", "edge"):
