@@ -61,12 +61,16 @@ def figures(folder: Path, count: int = IMAGES) -> list[Path]:
     return paths
 
 
-def _recognize(model, path: Path, batched: bool):
+PATHS = ("exact", "batched", "looped")
+
+
+def _recognize(model, path: Path, how: str):
     t0 = time.perf_counter()
     prep = prepare_image(path)
     cands = candidates(model, prep.grey)
     t1 = time.perf_counter()
-    result = optimize(cands, model.config.optimizer, seed=0, batched=batched)
+    config = replace(model.config.optimizer, engine="exact" if how == "exact" else "fast")
+    result = optimize(cands, config, seed=0, batched=how == "batched")
     t2 = time.perf_counter()
     return t2 - t0, t2 - t1, [sorted(candidate_edges(s)) for s in result.solutions]
 
