@@ -423,26 +423,27 @@ def evidence_solution(problem: StructureProblem, edge_odds: np.ndarray) -> Solut
     present = np.asarray(edge_odds) > 0
     if not present.any():
         present[int(np.argmax(edge_odds))] = True
+    return edge_solution(problem, present, None, feasible=False)
+
+
+def hypothesis_solution(problem: StructureProblem, hyp: Hypothesis) -> Solution:
+    """A :class:`Solution` of a hypothesis, with the paper's five objectives of its edges."""
+    return edge_solution(problem, hyp.edge_present, hyp.ground, feasible=True)
+
+
+def edge_solution(problem: StructureProblem, present: np.ndarray, ground, feasible: bool) -> Solution:
+    """The :class:`Solution` of the candidate edges ``present`` ``(M,)``: its own joints, the
+    paper's five objectives, and the pivots ``ground`` (candidate indices; None: the frame-body
+    rule of :func:`~linknet.structure.optimize.infer_ground`)."""
     used = (present[None, :].astype(np.float32) @ problem.incidence) > 0
     f = problem._objectives(Phenotype(used, used, present[None, :]))[0]
     keep = np.flatnonzero(used[0])
     index = {int(c): k for k, c in enumerate(keep)}
     edges = [(index[int(i)], index[int(j)]) for i, j in problem.edges[present]]
     joints = problem.candidates.joints[keep]
-    ground = infer_ground(joints, edges, "single_clique_or_frame_body")
-    return Solution(Linkage(joints, edges, ground), tuple(int(k) for k in keep), False, objectives_dict(f))
-
-
-def hypothesis_solution(problem: StructureProblem, hyp: Hypothesis) -> Solution:
-    """A :class:`Solution` of a hypothesis, with the paper's five objectives of its edges."""
-    present = hyp.edge_present[None, :]
-    used = (present.astype(np.float32) @ problem.incidence) > 0
-    f = problem._objectives(Phenotype(used, used, present))[0]
-    keep = np.flatnonzero(used[0])
-    index = {int(c): k for k, c in enumerate(keep)}
-    edges = [(index[int(i)], index[int(j)]) for i, j in problem.edges[hyp.edge_present]]
-    lk = Linkage(problem.candidates.joints[keep], edges, [index[g] for g in hyp.ground])
-    return Solution(lk, tuple(int(k) for k in keep), True, objectives_dict(f))
+    pivots = (infer_ground(joints, edges, "single_clique_or_frame_body") if ground is None
+              else [index[g] for g in ground])
+    return Solution(Linkage(joints, edges, pivots), tuple(int(k) for k in keep), feasible, objectives_dict(f))
 
 
 ENGINES.register("exact", Engine(exact_optimize, direct=True))
