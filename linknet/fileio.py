@@ -168,17 +168,22 @@ def to_pil(array: np.ndarray) -> Image.Image:
     return Image.fromarray(array)
 
 
-def open_image(path: str | os.PathLike) -> Image.Image:
-    """Open and fully decode an image file, with a one-line error for anything that is not one."""
+def open_image(path: str | os.PathLike, data: bytes | None = None) -> Image.Image:
+    """Open and fully decode an image file, with a one-line error for anything that is not one.
+
+    ``data``: the file's bytes, read elsewhere (a batch's client sends them to its workers);
+    ``path`` then only names the file in errors.
+    """
     path = Path(path)
-    if not path.exists():
-        raise LinknetError("no such file", path)
-    if path.is_dir():
-        raise LinknetError("is a folder, expected an image file", path)
-    if path.stat().st_size == 0:
+    if data is None:
+        if not path.exists():
+            raise LinknetError("no such file", path)
+        if path.is_dir():
+            raise LinknetError("is a folder, expected an image file", path)
+    if (len(data) if data is not None else path.stat().st_size) == 0:
         raise LinknetError("empty file, expected an image", path)
     try:
-        image = Image.open(path)
+        image = Image.open(path if data is None else io.BytesIO(data))
         w, h = image.size
         if w * h > MAX_IMAGE_PIXELS:
             raise LinknetError(
@@ -224,10 +229,11 @@ def load_grey(path: str | os.PathLike) -> np.ndarray:
     return pil_to_grey(open_image(path))
 
 
-def load_rgb(path: str | os.PathLike) -> np.ndarray:
-    """Load an image file as uint8 RGB (H, W, 3), transparency flattened onto white."""
+def load_rgb(path: str | os.PathLike, data: bytes | None = None) -> np.ndarray:
+    """Load an image file (or its ``data``, see :func:`open_image`) as uint8 RGB (H, W, 3),
+    transparency flattened onto white."""
     grey_modes = ("I;16", "I;16B", "I;16L", "I;16N", "I", "F")
-    image = open_image(path)
+    image = open_image(path, data)
     if image.mode in grey_modes:
         g = (pil_to_grey(image) * 255 + 0.5).astype(np.uint8)
         return np.repeat(g[..., None], 3, axis=2)

@@ -20,6 +20,7 @@ the command line, the evaluation and the studies call it and never rebuild it.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import time
 from dataclasses import dataclass, field, replace
@@ -412,6 +413,35 @@ def save_model(model: Model, path: str | os.PathLike) -> Path:
         "calibration": model.calibration.to_state() if model.calibration is not None else None,
     }
     return atomic_write(path, lambda f: torch.save(state, f))
+
+
+def model_fingerprint(model: Model) -> str:
+    """A SHA-256 of everything a model's answers depend on: its config, every weight and its
+    calibration (two models with one fingerprint recognize every image alike)."""
+    digest = hashlib.sha256(__version__.encode())
+
+    def feed(value) -> None:
+        if isinstance(value, torch.Tensor):
+            value = value.detach().cpu().numpy()
+        if isinstance(value, np.ndarray):
+            digest.update(f"{value.dtype}{value.shape}".encode())
+            digest.update(np.ascontiguousarray(value).tobytes())
+        elif isinstance(value, dict):
+            for key in sorted(value, key=str):
+                digest.update(f"<{key}>".encode())
+                feed(value[key])
+        elif isinstance(value, (list, tuple)):
+            digest.update(b"[")
+            for item in value:
+                feed(item)
+            digest.update(b"]")
+        else:
+            digest.update(repr(value).encode())
+
+    feed({"config": config_to_dict(model.config), "joints": model.joints.to_state(),
+          "bodies": model.bodies.to_state(),
+          "calibration": model.calibration.to_state() if model.calibration is not None else None})
+    return digest.hexdigest()
 
 
 def load_model(path: str | os.PathLike) -> Model:

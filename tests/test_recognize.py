@@ -278,16 +278,84 @@ def tiny_model_and_figures(tmp_path_factory):
 
 
 def test_parallel_workers_write_what_the_serial_path_writes(tmp_path, tiny_model_and_figures):
+    from linknet.executor import make_executor
     from linknet.interface.recognize import recognize_files
 
     model, paths = tiny_model_and_figures
     outputs = {}
     for workers in (1, 3):
-        results = list(recognize_files(model, paths, tmp_path / str(workers), workers=workers))
-        assert [p for p, _ in results] == [str(p) for p in paths]  # input order
-        bad = results[-1][1]  # one bad file names itself and the others still go on
-        assert isinstance(bad, LinknetError) and str(bad).startswith(str(paths[-1]))
-        assert all(not isinstance(r, LinknetError) for _, r in results[:-1])
+        with make_executor(workers) as executor:
+            results = {r.path: r for r in recognize_files(model, paths, tmp_path / str(workers), executor=executor)}
+        assert sorted(results) == sorted(str(p) for p in paths)
+        bad = results[str(paths[-1])]  # one bad file names itself and the others still go on
+        assert bad.status == "failed" and bad.error.startswith(str(paths[-1]))
+        assert all(results[str(p)].status == "done" for p in paths[:-1])
         outputs[workers] = [(tmp_path / str(workers) / f"{p.stem}{ext}").read_bytes()
                             for p in paths[:-1] for ext in (".json", ".png")]
     assert outputs[1] == outputs[3]
+
+
+def _tree(folder):
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(Path(folder).rglob("*")) if p.is_file()}
+
+
+def test_a_local_dask_cluster_writes_the_same_bytes_as_this_process(tmp_path, tiny_model_and_figures):
+    distributed = pytest.importorskip("distributed", reason="the 'cluster' extra is not installed")
+    from linknet.executor import make_executor
+    from linknet.interface.recognize import BatchSettings, recognize_files
+
+    model, paths = tiny_model_and_figures
+    settings = BatchSettings(seed=3, animate=True)
+    trees = {}
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster:
+        for kind, spec in (("serial", {}), ("cluster", {"scheduler": cluster.scheduler_address})):
+            with make_executor(**spec) as executor:
+                ended = list(recognize_files(model, paths[:2], tmp_path / kind, settings, executor))
+            assert [e.status for e in ended] == ["done", "done"]
+            trees[kind] = _tree(tmp_path / kind)
+    assert trees["serial"] == trees["cluster"]
+    assert {"figure0.json", "figure0.png", "records/figure0.json"} <= set(trees["serial"])
+
+
+def test_a_batch_run_again_skips_what_is_done_and_redoes_what_changed(tmp_path, tiny_model_and_figures):
+    from linknet.interface.recognize import BatchSettings, recognize_files
+
+    model, paths = tiny_model_and_figures
+    out = tmp_path / "out"
+
+    def run(settings=BatchSettings(), force=False):
+        return {Path(e.path).name: e.status for e in recognize_files(model, paths[:3], out, settings, force=force)}
+
+    assert run() == {"figure0.png": "done", "figure1.png": "done", "figure2.png": "done"}
+    first = _tree(out)
+    assert run() == {"figure0.png": "skipped", "figure1.png": "skipped", "figure2.png": "skipped"}
+    assert _tree(out) == first
+    # a killed run: one image's outputs never written, another's half-replaced by hand
+    (out / "figure1.json").unlink()
+    (out / "figure2.png").write_bytes(b"not what linknet wrote")
+    assert run() == {"figure0.png": "skipped", "figure1.png": "done", "figure2.png": "done"}
+    assert _tree(out) == first
+    # other settings or --force: every image again
+    assert set(run(BatchSettings(seed=1)).values()) == {"done"}
+    assert set(run(force=True).values()) == {"done"}
+    assert _tree(out) == first
+    Image.open(paths[0]).transpose(Image.Transpose.FLIP_LEFT_RIGHT).save(tmp_path / "figure0.png")
+    ended = {Path(e.path).name: e.status for e in recognize_files(model, [tmp_path / "figure0.png"], out)}
+    assert ended == {"figure0.png": "done"}  # same name, other image: not skipped
+
+
+def test_folders_and_patterns_expand_to_their_images(tmp_path):
+    from linknet.interface.recognize import expand_inputs
+
+    (tmp_path / "figs" / "deep").mkdir(parents=True)
+    for name in ("b.png", "a.JPG", "notes.txt", "deep/c.png"):
+        (tmp_path / "figs" / name).write_bytes(b"x")
+    figs = tmp_path / "figs"
+    assert expand_inputs([figs]) == [str(figs / "a.JPG"), str(figs / "b.png")]
+    assert expand_inputs([str(figs / "**" / "*.png"), str(figs / "b.png")]) == [str(figs / "b.png"),
+                                                                                str(figs / "deep" / "c.png")]
+    assert expand_inputs([str(figs / "missing.png")]) == [str(figs / "missing.png")]  # its own error, later
+    with pytest.raises(LinknetError, match="pattern matches no file"):
+        expand_inputs([str(figs / "*.gif")])
+    with pytest.raises(LinknetError, match="folder holds no image file"):
+        expand_inputs([figs / "deep" / "empty"] if (figs / "deep" / "empty").mkdir() is None else [])

@@ -109,46 +109,57 @@ def _cmd_recognize(args) -> int:
     from tqdm import tqdm
 
     from linknet.config import save_config
+    from linknet.executor import make_executor
     from linknet.fileio import check_outputs, ensure_dir
-    from linknet.interface.recognize import load_default_model, recognize_files, with_optimizer
-    from linknet.mechanics.animate import animate_linkage, parse_crank
+    from linknet.interface.recognize import (
+        BatchSettings,
+        expand_inputs,
+        load_default_model,
+        recognize_files,
+        with_optimizer,
+    )
+    from linknet.mechanics.animate import parse_crank
     from linknet.pipeline import load_model
 
-    crank = parse_crank(args.crank, "--crank")
-    settings = _recognize_settings(args.set)
+    settings = BatchSettings(seed=args.seed, animate=args.animate, crank=parse_crank(args.crank, "--crank"))
+    overrides = _recognize_settings(args.set)
+    images = expand_inputs(args.images)
     out = Path(args.out)
     kinds = (".json", ".png") + ((".gif", ".csv") if args.animate else ())
     # two inputs of one name (a/x.png, b/x.png) are refused here: neither overwrites the other
     check_outputs([(out / "config.yaml", None)]
-                  + [(out / f"{Path(p).stem}{kind}", p) for p in args.images for kind in kinds],
-                  [*args.images, *([args.checkpoint] if args.checkpoint else [])])
+                  + [(out / f"{Path(p).stem}{kind}", p) for p in images for kind in kinds],
+                  [*images, *([args.checkpoint] if args.checkpoint else [])])
     ensure_dir(out)
     model = load_model(args.checkpoint) if args.checkpoint else load_default_model(args.style)
-    model = with_optimizer(model, settings)
+    model = with_optimizer(model, overrides)
     save_config(out / "config.yaml", model.config)
-    failed = 0
-    results = recognize_files(model, args.images, out, seed=args.seed)
-    # a bar only for several images on a terminal (tqdm's disable=None)
-    for path, result in tqdm(results, total=len(args.images), desc="recognize", unit="image",
-                             disable=None if len(args.images) > 1 else True):
-        name = Path(path).stem
-        if isinstance(result, LinknetError):
-            failed += 1
-            tqdm.write(f"linknet: error: {result}", file=sys.stderr)
-            continue
-        top = result.top.linkage
-        tqdm.write(f"{path}: {top.num_joints} joints, {len(top.bodies)} bodies, ground {list(top.ground)}, "
-                   f"{len(result.solutions)} solutions in {result.seconds:.1f} s -> {result.json_path}, "
-                   f"{result.png_path}")
-        if args.animate:
-            try:
-                anim = animate_linkage(top, result.prepared.rgb, out / f"{name}.gif", crank=crank, source=path)
-            except LinknetError as e:
-                failed += 1
-                tqdm.write(f"linknet: error: {e} (not animated)", file=sys.stderr)
-                continue
-            tqdm.write(f"{path}: {anim.summary} -> {anim.gif_path}, {anim.csv_path}")
-    return 1 if failed else 0
+    counts = {"done": 0, "skipped": 0, "failed": 0}
+    failures = []
+    with make_executor(args.workers, args.scheduler) as executor:
+        if len(images) > 1:
+            print(f"recognize: {len(images)} images {executor.where} -> {out}")
+        # a bar only for several images on a terminal (tqdm's disable=None)
+        bar = tqdm(total=len(images), desc="recognize", unit="image", disable=None if len(images) > 1 else True)
+        for image in recognize_files(model, images, out, settings, executor, force=args.force):
+            counts[image.status] += 1
+            bar.update(1)
+            bar.set_postfix(counts, refresh=False)
+            if image.status == "failed":
+                failures.append(image.error)
+                tqdm.write(f"linknet: error: {image.error}", file=sys.stderr)
+            elif image.status == "done":
+                tqdm.write(f"{image.path}: {image.summary} in {image.seconds:.1f} s -> "
+                           f"{', '.join(str(f) for f in image.files)}")
+                if image.error:
+                    tqdm.write(f"linknet: error: {image.error}", file=sys.stderr)
+                    failures.append(image.error)
+        bar.close()
+    # on stdout: stderr holds exactly one line per failed input, for scripts that read it
+    if len(images) > 1 or counts["skipped"]:
+        print(f"recognize: {counts['done']} done, {counts['skipped']} skipped (outputs already there; --force "
+              f"redoes them), {counts['failed']} failed" + "".join(f"\n  {f}" for f in failures if f))
+    return 1 if failures else 0
 
 
 def _cmd_animate(args) -> int:
@@ -194,6 +205,15 @@ def _cmd_export(args) -> int:
     return 0
 
 
+def _executor_arguments(p: argparse.ArgumentParser) -> None:
+    """``--workers`` and ``--scheduler``, shared by ``linknet recognize`` and ``evaluate.py``."""
+    p.add_argument("--workers", type=int, default=1,
+                   help="local worker processes (default 1: in this process; 0: one per core)")
+    p.add_argument("--scheduler", default=None,
+                   help="a Dask scheduler address (tcp://HOST:PORT; default $LINKNET_SCHEDULER), or 'local' "
+                        "for a LocalCluster of --workers processes; needs the 'cluster' extra")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="linknet", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -220,7 +240,8 @@ def build_parser() -> argparse.ArgumentParser:
     m.set_defaults(func=_cmd_import_labelme)
 
     r = sub.add_parser("recognize", help="recognize linkages in images (SPEC section 2 JSON + overlay PNG)")
-    r.add_argument("images", nargs="+", help="image files (PNG, JPEG, ...; any size, grey, colour or 16-bit)")
+    r.add_argument("images", nargs="+", help="image files (PNG, JPEG, ...; any size, grey, colour or 16-bit), "
+                   "folders of them, or quoted glob patterns ('figs/**/*.png')")
     r.add_argument("--out", required=True, help="folder for NAME.json (SPEC section 2) and NAME.png per image, and the config.yaml used")
     r.add_argument("--checkpoint", default=None, help="a model from train.py (default: the shipped one)")
     r.add_argument("--style", choices=["textbook", "sketch"], default="textbook",
@@ -230,6 +251,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--crank", default=None, help="driving crank as 'G,M' (ground pivot, moving joint)")
     r.add_argument("--set", action="append", default=[], metavar="optimizer.KEY=VALUE",
                    help="change an optimizer setting, e.g. --set optimizer.runs=1 (faster, less thorough)")
+    _executor_arguments(r)
+    r.add_argument("--force", action="store_true",
+                   help="recognize every image again (default: skip images whose outputs exist and match "
+                        "the model, settings and image)")
     r.set_defaults(func=_cmd_recognize)
 
     a = sub.add_parser("animate", help="animated GIF (and CSV of joint paths) of a recognized mechanism")

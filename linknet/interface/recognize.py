@@ -12,21 +12,25 @@ size; this module only reads and writes the files. One bad file never stops the 
 from __future__ import annotations
 
 import dataclasses
-import multiprocessing
+import glob
+import hashlib
+import io
+import json
 import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
+from typing import Iterable, Iterator
 
 import numpy as np
-import torch
 from PIL import Image
 
 from linknet.candidates import Candidates, Solution
 from linknet.config import config_from_dict, config_to_dict
 from linknet.errors import LinknetError
-from linknet.fileio import atomic_write_json, check_outputs, save_image
+from linknet.executor import JobFailed, SerialExecutor
+from linknet.fileio import atomic_write_bytes, atomic_write_json, check_outputs, ensure_dir, to_pil
+from linknet.mechanics.animate import animation_files, describe_motion
 from linknet.mechanics.linkage import Linkage
 from linknet.pipeline import (  # noqa: F401  (the image preparation lives in the pipeline; re-exported)
     MIN_INPUT_SIDE,
@@ -35,6 +39,7 @@ from linknet.pipeline import (  # noqa: F401  (the image preparation lives in th
     PreparedImage,
     candidates_to_input,
     load_model,
+    model_fingerprint,
     prepare_image,
     recognize_image,
 )
@@ -111,6 +116,32 @@ class RecognizedImage:
         return self.solutions[0]
 
 
+def _recognition(model, path, seed: int, max_solutions: int | None, data: bytes | None = None):
+    """``(prepared image, candidates, solutions, SPEC JSON)`` of one image, nothing written."""
+    if max_solutions is not None and max_solutions < 1:
+        raise ValueError(f"max_solutions must be at least 1, got {max_solutions}")
+    prep = prepare_image(path, data=data)
+    rec = recognize_image(model, prep, seed=seed)
+    cands = rec.candidates
+    solutions = tuple(rec.solutions)[:max_solutions]
+    if not solutions:
+        raise LinknetError(f"no linkage found ({cands.num_joints} joint candidates and "
+                           f"{len(cands.edges)} connections survived detection)", path)
+    return prep, cands, solutions, rec.to_json(str(path), prep.width, prep.height, max_solutions)
+
+
+def json_bytes(data) -> bytes:
+    """A JSON document as every linknet result file holds it (what ``atomic_write_json`` writes)."""
+    return (json.dumps(data, indent=1) + "\n").encode()
+
+
+def png_bytes(image: np.ndarray) -> bytes:
+    """An image as the PNG :func:`linknet.fileio.save_image` writes."""
+    buf = io.BytesIO()
+    to_pil(image).save(buf, format="PNG")
+    return buf.getvalue()
+
+
 def recognize_file(model, path: str | os.PathLike, out_dir: str | os.PathLike, seed: int = 0,
                    name: str | None = None, max_solutions: int | None = None) -> RecognizedImage:
     """Recognize one image; write ``out_dir/NAME.json`` (SPEC section 2) and ``out_dir/NAME.png``.
@@ -133,108 +164,211 @@ def recognize_file(model, path: str | os.PathLike, out_dir: str | os.PathLike, s
             that cannot be written.
     """
 
-    if max_solutions is not None and max_solutions < 1:
-        raise ValueError(f"max_solutions must be at least 1, got {max_solutions}")
     out_dir = Path(out_dir)
     name = name or Path(path).stem
     check_outputs([(out_dir / f"{name}.json", path), (out_dir / f"{name}.png", path)], [path])
     t0 = time.perf_counter()
-    prep = prepare_image(path)
-    rec = recognize_image(model, prep, seed=seed)
-    cands = rec.candidates
-    solutions = tuple(rec.solutions)[:max_solutions]
-    if not solutions:
-        raise LinknetError(f"no linkage found ({cands.num_joints} joint candidates and "
-                           f"{len(cands.edges)} connections survived detection)", path)
-    data = rec.to_json(str(path), prep.width, prep.height, max_solutions)
-    json_path = atomic_write_json(out_dir / f"{name}.json", data)
-    png_path = save_image(out_dir / f"{name}.png", overlay(prep.rgb, cands, solutions[0].linkage))
+    prep, cands, solutions, data = _recognition(model, path, seed, max_solutions)
+    json_path = atomic_write_bytes(out_dir / f"{name}.json", json_bytes(data))
+    png_path = atomic_write_bytes(out_dir / f"{name}.png", png_bytes(overlay(prep.rgb, cands, solutions[0].linkage)))
     return RecognizedImage(json_path, png_path, data, prep, cands, solutions, time.perf_counter() - t0)
 
 
-def default_workers(count: int) -> int:
-    """Worker processes for ``count`` images: one per core this process may use, at most one
-    per image."""
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-    return max(1, min(cores, count))
+# --------------------------------------------------------------------------- batches
+
+#: Image files a folder given to ``linknet recognize`` contributes (by suffix, any case).
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".gif", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm", ".pbm")
+#: Where a batch notes, per image, what made its outputs (see :func:`recognize_files`).
+DONE_DIR = "records"
 
 
-def recognize_files(model, paths, out_dir: str | os.PathLike, seed: int = 0,
-                    max_solutions: int | None = None,
-                    workers: int | None = None) -> Iterator[tuple[str, RecognizedImage | LinknetError]]:
-    """:func:`recognize_file` for each image, in parallel worker processes.
+def expand_inputs(items: Iterable[str]) -> list[str]:
+    """Image files from files, folders (their images, sorted; not recursive) and glob patterns
+    (``**`` recursive), in the order given; a file named twice is kept once.
 
-    Yields ``(path, result)`` in input order as each image is done; ``result`` is the
-    :class:`RecognizedImage`, or the :class:`LinknetError` naming the file when the image was bad
-    (the others go on). An image whose output name (its stem) an earlier image of the call took
-    is that error too. Each image's outputs equal those of :func:`recognize_file` alone: the
-    workers run the same code on the same model, and each image's solutions depend only on it
-    and ``seed``.
-
-    Args:
-        model: a :class:`linknet.pipeline.Model` or the path of a checkpoint (loaded once by
-            each worker, or once here when the images are recognized in this process).
-        paths: the image files.
-        out_dir: where each image's two files go.
-        seed, max_solutions: as for :func:`recognize_file`.
-        workers: processes (default :func:`default_workers`); 1 recognizes the images here, one
-            after another. Each worker uses one torch thread: the images, not the convolutions,
-            share the cores.
+    Raises:
+        LinknetError: a folder with no image, or a pattern that matches no file.
     """
-    paths = [os.fspath(p) for p in paths]
-    taken: dict[str, str] = {}
-    jobs, clashes = [], {}
-    for i, path in enumerate(paths):
-        name = Path(path).stem
-        if name in taken:
-            clashes[i] = LinknetError(f"its output name {name!r} is taken by {taken[name]} in this call "
-                                      "(rename one of them)", path)
+    paths: list[str] = []
+    for item in items:
+        item = os.fspath(item)
+        if Path(item).is_dir():
+            found = sorted(str(p) for p in Path(item).iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)
+            if not found:
+                raise LinknetError(f"folder holds no image file ({', '.join(IMAGE_SUFFIXES[:4])}, ...)", item)
+        elif glob.has_magic(item) and not Path(item).exists():
+            found = sorted(p for p in glob.glob(item, recursive=True) if Path(p).is_file())
+            if not found:
+                raise LinknetError("pattern matches no file", item)
         else:
-            taken[name] = path
-            jobs.append((i, path))
-    workers = default_workers(len(jobs)) if workers is None else max(1, min(int(workers), len(jobs)))
-    if workers <= 1:
-        if isinstance(model, (str, os.PathLike)):
-            model = load_model(model)
-        results = (_recognize_job(model, path, out_dir, seed, max_solutions) for _, path in jobs)
-        pool = None
-    else:
-        # fork where there is one: the workers inherit the loaded model (and the start-up) instead
-        # of importing linknet and torch again; the parent has run no torch threads to inherit
-        methods = multiprocessing.get_all_start_methods()
-        context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-        pool = context.Pool(workers, initializer=_worker_start, initargs=(model,))
-        results = pool.imap(_worker_job, [(path, os.fspath(out_dir), seed, max_solutions) for _, path in jobs])
-    # the pool starts here, not at the first result: before the caller starts any thread
-    return _in_order(paths, clashes, results, pool)
+            found = [item]  # a missing or bad file is that image's one-line error, later
+        paths += found
+    seen: set = set()
+    return [p for p in paths if not (os.path.abspath(p) in seen or seen.add(os.path.abspath(p)))]
 
 
-def _in_order(paths, clashes, results, pool):
+@dataclass(frozen=True)
+class BatchSettings:
+    """What a batch's outputs depend on besides the model and the image."""
+
+    seed: int = 0
+    max_solutions: int | None = None
+    animate: bool = False
+    crank: tuple[int, int] | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class ImageOutputs:
+    """One image's files (``{suffix: bytes}``), made by a worker and written by the client."""
+
+    files: dict
+    summary: str
+    seconds: float
+    note: str | None = None  # a part left out, e.g. why it was not animated
+
+
+@dataclass(frozen=True)
+class BatchImage:
+    """How one image of a batch ended: ``status`` done, skipped (its outputs were there) or
+    failed (``error`` says why, in one line naming the file)."""
+
+    path: str
+    status: str
+    files: tuple[Path, ...] = ()
+    summary: str = ""
+    error: str | None = None
+    seconds: float = 0.0
+
+
+def recognition_outputs(shared, item) -> ImageOutputs | LinknetError:
+    """The batch job: one image (``item``: its path as given and its bytes, or the error of
+    reading them) with ``shared``:
+    ``(model, BatchSettings)``. A user's mistake comes back as the error, not raised."""
+    model, settings = shared
+    path, data = item
+    if isinstance(data, LinknetError):  # the client could not read the file
+        return data
+    t0 = time.perf_counter()
     try:
-        done = iter(results)
-        for i, path in enumerate(paths):
-            yield path, clashes[i] if i in clashes else next(done)
-    finally:
-        if pool is not None:
-            pool.terminate()
-            pool.join()
-
-
-def _recognize_job(model, path, out_dir, seed, max_solutions):
-    try:
-        return recognize_file(model, path, out_dir, seed=seed, max_solutions=max_solutions)
+        prep, cands, solutions, rec = _recognition(model, path, settings.seed, settings.max_solutions, data)
+        top = solutions[0].linkage
+        files = {".json": json_bytes(rec), ".png": png_bytes(overlay(prep.rgb, cands, top))}
+        summary = (f"{top.num_joints} joints, {len(top.bodies)} bodies, ground {list(top.ground)}, "
+                   f"{len(solutions)} solutions")
+        note = None
+        if settings.animate:
+            try:
+                files[".gif"], files[".csv"], motion = animation_files(top, prep.rgb, settings.crank, source=path)
+                summary += f"; {describe_motion(motion)}"
+            except LinknetError as e:
+                note = f"{e} (not animated)"
     except LinknetError as e:
         return e
+    return ImageOutputs(files, summary, time.perf_counter() - t0, note)
 
 
-_WORKER_MODEL = None
+def batch_key(fingerprint: str, settings: BatchSettings, data: bytes) -> str:
+    """What an image's outputs depend on: the model, the settings and the image's bytes."""
+    digest = hashlib.sha256(f"{fingerprint}|{settings!r}|".encode())
+    digest.update(data)
+    return digest.hexdigest()
 
 
-def _worker_start(model) -> None:
-    global _WORKER_MODEL
-    torch.set_num_threads(1)
-    _WORKER_MODEL = load_model(model) if isinstance(model, (str, os.PathLike)) else model
+def _done_path(out_dir: Path, name: str) -> Path:
+    return out_dir / DONE_DIR / f"{name}.json"
 
 
-def _worker_job(job):
-    return _recognize_job(_WORKER_MODEL, *job)
+def _is_done(out_dir: Path, name: str, key: str) -> tuple[Path, ...] | None:
+    """The outputs of ``name`` where its record says they were made under ``key`` and each file
+    is still the one written then; else None."""
+    path = _done_path(out_dir, name)
+    try:
+        record = json.loads(path.read_bytes())
+        if record.get("key") != key:
+            return None
+        files = tuple(out_dir / f for f in record["files"])
+        for f, digest in zip(files, record["files"].values()):
+            if hashlib.sha256(f.read_bytes()).hexdigest() != digest:
+                return None
+        return files
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None
+
+
+def recognize_files(model, paths, out_dir: str | os.PathLike, settings: BatchSettings | None = None,
+                    executor=None, force: bool = False) -> Iterator[BatchImage]:
+    """Recognize many images; per image ``out_dir/NAME.json`` and ``NAME.png`` (and ``.gif``,
+    ``.csv`` where ``settings.animate``), as :func:`recognize_file` writes them.
+
+    Yields one :class:`BatchImage` per image as it ends (skipped ones first, then in the order
+    the workers finish). The workers recognize; this process reads each image, sends its bytes,
+    and writes what comes back, each file atomically, then ``out_dir/records/NAME.json``: the key
+    of the model, settings and image bytes (:func:`batch_key`) and the hash of each file. An
+    image whose record matches and whose files are unchanged is skipped unless ``force``; a
+    killed batch run again therefore resumes where it stopped. Outputs do not depend on where
+    they were made (the same bytes in this process, a pool or a cluster).
+
+    Args:
+        model: a :class:`linknet.pipeline.Model`, sent to each worker once.
+        paths: image files (see :func:`expand_inputs` for folders and patterns).
+        out_dir: the output folder (created).
+        settings: :class:`BatchSettings` (default: seed 0, every solution, no animation).
+        executor: from :func:`linknet.executor.make_executor` (default: this process).
+        force: recognize every image again, whatever its record says.
+    """
+    settings = settings or BatchSettings()
+    executor = executor or SerialExecutor()
+    out_dir = ensure_dir(out_dir)
+    paths = [os.fspath(p) for p in paths]
+    fingerprint = model_fingerprint(model)
+    taken: dict[str, str] = {}
+    jobs: list[tuple[str, str, str]] = []  # (path, name, key)
+    for path in paths:
+        name = Path(path).stem
+        if name in taken:
+            yield BatchImage(path, "failed", error=str(LinknetError(
+                f"its output name {name!r} is taken by {taken[name]} in this call (rename one of them)", path)))
+            continue
+        taken[name] = path
+        try:
+            key = batch_key(fingerprint, settings, _read(path))
+        except LinknetError:
+            key = None  # its job says why, in its turn
+        done = None if force or key is None else _is_done(out_dir, name, key)
+        if done is not None:
+            yield BatchImage(path, "skipped", done)
+        else:
+            jobs.append((path, name, key))
+
+    def items():
+        for path, _, _ in jobs:
+            try:
+                yield path, _read(path)
+            except LinknetError as e:
+                yield path, e
+
+    for index, result in executor.map(recognition_outputs, (model, settings), items()):
+        path, name, key = jobs[index]
+        if isinstance(result, (LinknetError, JobFailed)):
+            yield BatchImage(path, "failed", error=str(result) if isinstance(result, LinknetError)
+                             else f"{path}: {result}")
+            continue
+        written = tuple(atomic_write_bytes(out_dir / f"{name}{suffix}", data)
+                        for suffix, data in result.files.items())
+        atomic_write_json(_done_path(out_dir, name), {
+            "key": key, "files": {f"{name}{suffix}": hashlib.sha256(data).hexdigest()
+                                  for suffix, data in result.files.items()}})
+        yield BatchImage(path, "done", written, result.summary, f"{path}: {result.note}" if result.note else None,
+                         result.seconds)
+
+
+def _read(path: str) -> bytes:
+    p = Path(path)
+    if not p.exists():
+        raise LinknetError("no such file", path)
+    if p.is_dir():
+        raise LinknetError("is a folder, expected an image file", path)
+    try:
+        return p.read_bytes()
+    except OSError as e:
+        raise LinknetError(f"cannot read ({e.strerror or type(e).__name__})", path) from None

@@ -22,7 +22,7 @@ from PIL import Image, ImageDraw
 
 from linknet.candidates import read_recognition
 from linknet.errors import LinknetError
-from linknet.fileio import atomic_write, atomic_write_bytes, check_outputs, load_rgb
+from linknet.fileio import atomic_write_bytes, check_outputs, load_rgb
 from linknet.mechanics.kinematics import Motion, simulate
 from linknet.mechanics.linkage import Linkage
 from linknet.viz import draw_linkage
@@ -120,13 +120,18 @@ def render_frames(background: np.ndarray, linkage: Linkage, motion: Motion, max_
 
 def write_paths_csv(path: str | os.PathLike, motion: Motion) -> Path:
     """One row per pose, in crank-angle order: the angle (degrees), then x and y of every joint."""
+    return atomic_write_bytes(path, paths_csv(motion))
+
+
+def paths_csv(motion: Motion) -> bytes:
+    """The CSV of :func:`write_paths_csv`, as bytes."""
     buf = io.StringIO()
     out = csv.writer(buf, lineterminator="\n")
     n = motion.positions.shape[1]
     out.writerow(["crank_angle_deg"] + [f"{a}{j}" for j in range(n) for a in ("x", "y")])
     for angle, pose in zip(motion.angles, motion.positions):
         out.writerow([f"{np.degrees(angle):.6f}"] + [f"{v:.6f}" for v in pose.reshape(-1)])
-    return atomic_write_bytes(path, buf.getvalue().encode())
+    return buf.getvalue().encode()
 
 
 @dataclass(frozen=True, eq=False)
@@ -140,6 +145,21 @@ class Animation:
     @property
     def summary(self) -> str:
         return describe_motion(self.motion)
+
+
+def animation_files(linkage: Linkage, background: np.ndarray, crank: tuple[int, int] | None = None,
+                    steps: int = 360, source=None, duration_ms: int = 50,
+                    max_frames: int = 72) -> tuple[bytes, bytes, Motion]:
+    """What :func:`animate_linkage` writes, as ``(GIF bytes, CSV bytes, motion)``; nothing is
+    written (a batch's workers hand the bytes to the client that writes them)."""
+    crank = check_crank(linkage, crank, source)
+    motion = simulate(linkage, crank=crank, steps=steps)
+    motion.require_moving(source)
+    frames = render_frames(background, linkage, motion, max_frames=max_frames)
+    buf = io.BytesIO()
+    frames[0].save(buf, format="GIF", save_all=True, append_images=frames[1:], duration=duration_ms, loop=0,
+                   disposal=2)
+    return buf.getvalue(), paths_csv(motion), motion
 
 
 def animate_linkage(linkage: Linkage, background: np.ndarray, gif_path: str | os.PathLike,
@@ -164,13 +184,9 @@ def animate_linkage(linkage: Linkage, background: np.ndarray, gif_path: str | os
     """
     gif_path = Path(gif_path)
     check_outputs([(gif_path, source), (gif_path.with_suffix(".csv"), source)], [source] if source else [])
-    crank = check_crank(linkage, crank, source)
-    motion = simulate(linkage, crank=crank, steps=steps)
-    motion.require_moving(source)
-    frames = render_frames(background, linkage, motion, max_frames=max_frames)
-    csv_path = write_paths_csv(gif_path.with_suffix(".csv"), motion)
-    atomic_write(gif_path, lambda f: frames[0].save(f, format="GIF", save_all=True, append_images=frames[1:],
-                                                    duration=duration_ms, loop=0, disposal=2))
+    gif, csv_bytes, motion = animation_files(linkage, background, crank, steps, source, duration_ms, max_frames)
+    csv_path = atomic_write_bytes(gif_path.with_suffix(".csv"), csv_bytes)
+    atomic_write_bytes(gif_path, gif)
     return Animation(gif_path, csv_path, motion)
 
 

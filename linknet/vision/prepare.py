@@ -86,12 +86,14 @@ class PreparedImage:
         return input_to_working(xy, self.sx, self.sy)
 
 
-def prepare_image(path: str | os.PathLike, working_side: int = WORKING_SIDE) -> PreparedImage:
+def prepare_image(path: str | os.PathLike, working_side: int = WORKING_SIDE, data: bytes | None = None) -> PreparedImage:
     """Load any image PIL reads (PNG, JPEG, grey, RGB, RGBA, palette, 16-bit) and resize it so
     that its longer side is ``working_side``.
 
     The grey image is the luminance of the RGB one, as :func:`linknet.fileio.load_grey` gives
     for training images; an input already at working size is used unresampled.
+
+    ``data``: the file's bytes where they were read elsewhere (``path`` then names it in errors).
 
     Raises:
         LinknetError: the file is missing, empty, not an image, truncated, too large to decode,
@@ -101,7 +103,7 @@ def prepare_image(path: str | os.PathLike, working_side: int = WORKING_SIDE) -> 
     with warnings.catch_warnings():
         # PIL warns of "decompression bombs" above 89 Mpx; fileio's own limit gives the one line
         warnings.simplefilter("ignore", Image.DecompressionBombWarning)
-        rgb = load_rgb(path)
+        rgb = load_rgb(path, data)
     h, w = rgb.shape[:2]
     if min(w, h) < MIN_INPUT_SIDE:
         raise LinknetError(f"image is {w} x {h}: too small to hold a linkage (at least "
