@@ -38,8 +38,15 @@ from linknet.evaluation.protocol import (
     evaluate_split,
     parse_conditions,
 )
-from linknet.evaluation.report import example_images, write_dataset_report, write_split_report, write_tensorboard
+from linknet.evaluation.report import (
+    example_images,
+    write_dataset_report,
+    write_split_report,
+    write_tensorboard,
+)
+from linknet.executor import make_executor
 from linknet.fileio import atomic_write_json
+from linknet.interface.cli import executor_arguments
 from linknet.interface.recognize import load_default_model
 from linknet.pipeline import load_model, model_stages
 from linknet.structure.exact import ENGINES
@@ -68,6 +75,7 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help="--data: the structure search (default: the model's config, optimizer.engine)")
     p.add_argument("--seed", type=int, default=0, help="--data: optimizer seed")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    executor_arguments(p)
     return p.parse_args(argv)
 
 
@@ -75,7 +83,9 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     torch.set_num_threads(1)
     start, start_cpu = time.perf_counter(), time.process_time()
-    out, report = (split_main if args.split else data_main)(args)
+    with make_executor(args.workers, args.scheduler) as executor:
+        print(f"evaluate: images recognized {executor.where}", file=sys.stderr)
+        out, report = (split_main if args.split else data_main)(args, executor)
     print(f"wrote {out / 'results.json'} and {report} in {time.perf_counter() - start:.0f} s "
           f"({time.process_time() - start_cpu:.0f} s CPU)", file=sys.stderr)
     return 0
@@ -88,7 +98,7 @@ def _finish(results: dict, out: Path, start: float, start_cpu: float) -> None:
     atomic_write_json(out / "results.json", results)
 
 
-def split_main(args) -> tuple[Path, Path]:
+def split_main(args, executor=None) -> tuple[Path, Path]:
     """``--split``: the paper's protocol; returns the output folder and the report."""
     start, start_cpu = time.perf_counter(), time.process_time()
     default = Path("configs") / f"{args.split}.yaml"
@@ -112,7 +122,7 @@ def split_main(args) -> tuple[Path, Path]:
     save_config(out / "config.yaml", config)
     results, records = evaluate_split(args.split, config, out, conditions, config.evaluate.max_images,
                                       progress=not args.no_progress,
-                                      log=lambda m: print(f"evaluate: {m}", file=sys.stderr))
+                                      log=lambda m: print(f"evaluate: {m}", file=sys.stderr), executor=executor)
     _finish(results, out, start, start_cpu)
     report = write_split_report(results, records, out)
     samples = [s for s in load_dataset(cached_split(args.split, config)) if s.label.subset in results["subsets"]]
@@ -134,7 +144,7 @@ def split_main(args) -> tuple[Path, Path]:
     return out, report
 
 
-def data_main(args) -> tuple[Path, Path]:
+def data_main(args, executor=None) -> tuple[Path, Path]:
     """``--data``: a trained model on a SPEC dataset; returns the output folder and the report."""
     start, start_cpu = time.perf_counter(), time.process_time()
     data = Path(args.data)
@@ -156,7 +166,7 @@ def data_main(args) -> tuple[Path, Path]:
     results, records = evaluate_dataset(
         model_stages(model), samples, out, ev.match_radius,
         truth_of=lambda label: scoring_truth(label, ev.ground_ground_edges, ev.ghost_joints),
-        seed=args.seed, progress=not args.no_progress)
+        seed=args.seed, progress=not args.no_progress, executor=executor)
     results["conventions"] = {"ground_ground_edges": ev.ground_ground_edges, "ghost_joints": ev.ghost_joints}
     _finish(results, out, start, start_cpu)
     report = write_dataset_report(results, records, out, str(data))

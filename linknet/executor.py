@@ -16,9 +16,9 @@ Every executor yields ``(index, result)`` as jobs finish (any order), with at mo
 jobs in flight so that a 100 000-image batch never holds every input in memory. A job that
 raises is tried again up to ``retries`` more times; a worker that dies mid-job (killed, out of
 memory) costs that job a try, not the run. A job that fails every try yields
-:class:`JobFailed` with the last one-line reason, and the others finish. Jobs should return a
-user's mistake (a :class:`~linknet.errors.LinknetError`) as their result rather than raise it:
-it would fail the same way on every try.
+:class:`JobFailed` with the last one-line reason, and the others finish. A user's mistake (a
+:class:`~linknet.errors.LinknetError`, raised or returned) is the job's result at once: it
+would fail the same way on every try.
 """
 
 from __future__ import annotations
@@ -62,6 +62,13 @@ def _reason(e: BaseException) -> str:
     return f"{type(e).__name__}: {text}"[:300] if text else type(e).__name__
 
 
+def _call(job, shared, item):
+    try:
+        return job(shared, item)
+    except LinknetError as e:
+        return e
+
+
 def _one_thread() -> None:
     # the images, not the convolutions, share a worker's cores; one thread also keeps every
     # float reduction in one order, so a result does not depend on where it ran
@@ -79,7 +86,7 @@ class SerialExecutor:
     def map(self, job: Callable, shared: Any, items: Iterable) -> Iterator[tuple[int, Any]]:
         for index, item in enumerate(items):
             try:
-                yield index, job(shared, item)
+                yield index, _call(job, shared, item)
             except (KeyboardInterrupt, SystemExit, MemoryError):
                 raise
             except Exception as e:  # a bug on one image is reported with it; the others go on
@@ -105,7 +112,7 @@ def _pool_start(shared) -> None:
 
 
 def _pool_call(job, item):
-    return job(_SHARED, item)
+    return _call(job, _SHARED, item)
 
 
 class PoolExecutor(SerialExecutor):
@@ -185,7 +192,7 @@ def _terminate(pool: ProcessPoolExecutor) -> None:
 
 def _dask_call(job, shared, item):
     _one_thread()
-    return job(shared, item)
+    return _call(job, shared, item)
 
 
 class DaskExecutor(SerialExecutor):

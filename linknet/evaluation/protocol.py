@@ -56,6 +56,7 @@ from linknet.evaluation.metrics import (
     solvable,
     user_effort_ratio,
 )
+from linknet.executor import JobFailed, SerialExecutor
 from linknet.fileio import atomic_write, atomic_write_json, load_grey, read_json
 from linknet.mechanics.linkage import Linkage
 from linknet.pipeline import SubsetDetectors, prepare_image, recognize, train_subset_detectors
@@ -306,15 +307,10 @@ def cached_json(path: Path, compute: Callable[[], dict], valid: Callable[[dict],
     A killed run leaves either the whole file or none (atomic rename), so a present, readable
     file is a finished result.
     """
-    if path.is_file():
-        try:
-            data = read_json(path)
-            if isinstance(data, dict) and valid(data):
-                return data
-        except LinknetError:
-            pass  # unreadable: compute it again
-    data = compute()
-    atomic_write_json(path, data)
+    data = _cached(path, valid)
+    if data is None:
+        data = compute()
+        atomic_write_json(path, data)
     return data
 
 
@@ -382,7 +378,7 @@ def evaluate_image(stages, grey: np.ndarray, scale: float | tuple[float, float],
 
 def evaluate_dataset(stages, samples: list, out: str | Path, radius_fraction: float = MATCH_FRACTION,
                      truth_of: Callable | None = None, seed: int = 0, progress: bool = False,
-                     load: Callable | None = None) -> tuple[dict, list[dict]]:
+                     load: Callable | None = None, executor=None) -> tuple[dict, list[dict]]:
     """Evaluate a trained recognizer on every sample of a SPEC dataset (no training).
 
     Writes ``out/predictions/NAME.json`` (SPEC section 2) and ``out/cache/NAME.json`` (the
@@ -397,6 +393,9 @@ def evaluate_dataset(stages, samples: list, out: str | Path, radius_fraction: fl
         seed: optimizer seed (each image gets ``seed`` + its index).
         load: ``path -> (grey at working scale, (sx, sy) working pixels per image pixel)``
             (default: the recognizer's :func:`linknet.pipeline.prepare_image`).
+        executor: where the images are recognized (:func:`linknet.executor.make_executor`;
+            default this process). Workers read the images at their paths; this process
+            writes every file.
 
     Returns:
         ``(results, records)``: the results dict (:func:`dataset_results`, what results.json
@@ -404,26 +403,60 @@ def evaluate_dataset(stages, samples: list, out: str | Path, radius_fraction: fl
     """
     out = Path(out)
     truth_of = truth_of or scoring_truth
-    load = load or _prepare
-    records = []
-    items = list(enumerate(samples))
-    if progress:
-        items = tqdm(items, desc="images", unit="image")
-    for index, sample in items:
-        label = sample.label
-        truth = truth_of(label)
-        radius = match_radius(label.width, label.height, radius_fraction)
+    records: dict[int, dict] = {}
+    jobs = []
+    for index, sample in enumerate(samples):
         pred_path = out / "predictions" / f"{sample.name}.json"
-
-        def compute(sample=sample, label=label, truth=truth, radius=radius, index=index, pred_path=pred_path):
-            grey, scale = load(sample.image_path)
-            record, prediction = evaluate_image(stages, grey, scale, label, truth, radius, seed + index)
-            atomic_write_json(pred_path, prediction)
-            return dict(record, name=sample.name, subset=label.subset or "all", radius=radius)
-
-        records.append(cached_json(out / "cache" / f"{sample.name}.json", compute,
-                                   valid=lambda d, p=pred_path: p.is_file()))
+        cached = _cached(out / "cache" / f"{sample.name}.json", valid=lambda d, p=pred_path: p.is_file())
+        if cached is not None:
+            records[index] = cached
+        else:
+            label = sample.label
+            jobs.append((index, (sample.name, sample.image_path, label, truth_of(label),
+                                 match_radius(label.width, label.height, radius_fraction), seed + index)))
+    bar = tqdm(total=len(samples), initial=len(records), desc="images", unit="image", disable=not progress)
+    for k, result in (executor or SerialExecutor()).map(_dataset_job, (stages, load or _prepare),
+                                                          [item for _, item in jobs]):
+        index, (name, *_) = jobs[k]
+        record, prediction = _job_result(result, name)
+        atomic_write_json(out / "predictions" / f"{name}.json", prediction)
+        atomic_write_json(out / "cache" / f"{name}.json", record)
+        records[index] = record
+        bar.update(1)
+    bar.close()
+    records = [records[i] for i in range(len(samples))]
     return dataset_results(records, radius_fraction), records
+
+
+def _dataset_job(shared, item) -> tuple[dict, dict]:
+    """One image of :func:`evaluate_dataset`: ``(metrics record, prediction)``."""
+    stages, load = shared
+    name, image_path, label, truth, radius, seed = item
+    grey, scale = load(image_path)
+    record, prediction = evaluate_image(stages, grey, scale, label, truth, radius, seed)
+    return dict(record, name=name, subset=label.subset or "all", radius=radius), prediction
+
+
+def _job_result(result, name: str):
+    """A job's result, or the one-line error of a job that failed every try (a bad image of a
+    dataset is the dataset's error: its numbers would be computed without it)."""
+    if isinstance(result, LinknetError):
+        raise result
+    if isinstance(result, JobFailed):
+        raise LinknetError(f"image {name} failed: {result}")
+    return result
+
+
+def _cached(path: Path, valid: Callable[[dict], bool] = lambda d: True) -> dict | None:
+    """What :func:`cached_json` would read back from ``path``, or None where it would compute."""
+    if path.is_file():
+        try:
+            data = read_json(path)
+            if isinstance(data, dict) and valid(data):
+                return data
+        except LinknetError:
+            pass  # unreadable: compute it again
+    return None
 
 
 def _prepare(path) -> tuple[np.ndarray, tuple[float, float]]:
@@ -477,8 +510,8 @@ def _subset_samples(samples: list, subset: str, config: Config, max_images: int)
 
 
 def evaluate_split(split: str, config: Config, out: str | Path, conditions: Iterable[int] = (5,),
-                   max_images: int = 0, progress: bool = False, log: Callable[[str], None] | None = None
-                   ) -> tuple[dict, list[dict]]:
+                   max_images: int = 0, progress: bool = False, log: Callable[[str], None] | None = None,
+                   executor=None) -> tuple[dict, list[dict]]:
     """The paper's protocol on a generated split (section 6.2), resumable.
 
     For each test subset: train on every other subset (cached as ``cache/SUBSET/detectors.pt``),
@@ -503,16 +536,18 @@ def evaluate_split(split: str, config: Config, out: str | Path, conditions: Iter
         if not test:
             raise LinknetError(f"test subset {subset!r} has no images", split)
         subset_records, timings[subset] = evaluate_subset(subset, train, test, config, out, conditions,
-                                                          progress, log)
+                                                          progress, log, executor)
         records += subset_records
     return split_results(split, records, conditions, config.evaluate.match_radius, timings), records
 
 
 def evaluate_subset(subset: str, train: list, test: list, config: Config, out: Path, conditions: tuple[int, ...],
-                    progress: bool = False, log: Callable[[str], None] = lambda msg: None
+                    progress: bool = False, log: Callable[[str], None] = lambda msg: None, executor=None
                     ) -> tuple[list[dict], dict]:
     """One held-out subset of the split protocol: its detectors (trained on ``train``, or read
-    back from the cache), then every test image. Returns the image records and the timings."""
+    back from the cache), then every test image (on ``executor``, default this process; its
+    workers read the images at their paths, this process writes every cached file). Returns
+    the image records and the timings."""
     t0 = time.perf_counter()
     folder = out / "cache" / subset
     seconds_path = folder / "seconds.json"
@@ -522,46 +557,61 @@ def evaluate_subset(subset: str, train: list, test: list, config: Config, out: P
     spent = accumulate_seconds(seconds_path, {"training": elapsed} if trained else {}, replace=("training",))
     timings = {"training": spent.get("training", elapsed), "train_images": len(train), "test_images": len(test)}
     t0 = time.perf_counter()
-    items = list(enumerate(test))
-    if progress:
-        items = tqdm(items, desc=f"{subset}", unit="image")
-    records = [_split_image_record(detectors, sample, index, subset, config, out, conditions)
-               for index, sample in items]
+    folder = out / "cache" / subset
+    records: dict[int, dict] = {}
+    jobs = []
+    for index, sample in enumerate(test):
+        label = sample.label
+        radius = match_radius(label.width, label.height, config.evaluate.match_radius)
+        det = _cached(folder / f"{sample.name}.detections.json")
+        done = {cid: _cached(folder / f"{sample.name}.c{cid}.json") for cid in conditions}
+        todo = tuple(cid for cid, rec in done.items() if rec is None)
+        if det is not None and not todo:
+            records[index] = _split_record(sample.name, subset, radius, det, done)
+        else:
+            jobs.append((index, (sample, index, radius, det is None, todo), det, done))
+    bar = tqdm(total=len(test), initial=len(records), desc=subset, unit="image", disable=not progress)
+    shared = (detectors, config)
+    for k, result in (executor or SerialExecutor()).map(_split_job, shared, [job[1] for job in jobs]):
+        index, (sample, _, radius, _, todo), det, done = jobs[k]
+        result = _job_result(result, sample.name)
+        if det is None:
+            det = result["detections"]
+            atomic_write_json(folder / f"{sample.name}.detections.json", det)
+        for cid in todo:
+            record, prediction = result["conditions"][cid]
+            atomic_write_json(out / "predictions" / f"c{cid}" / f"{sample.name}.json", prediction)
+            atomic_write_json(folder / f"{sample.name}.c{cid}.json", record)
+            done[cid] = record
+        records[index] = _split_record(sample.name, subset, radius, det, done)
+        bar.update(1)
+    bar.close()
     timings["evaluation"] = accumulate_seconds(seconds_path, {"evaluation": time.perf_counter() - t0})["evaluation"]
-    return records, timings
+    return [records[i] for i in range(len(test))], timings
 
 
-def _split_image_record(detectors: SubsetDetectors, sample, index: int, subset: str, config: Config, out: Path,
-                        conditions: tuple[int, ...]) -> dict:
-    """Detection records of one test image and its optimization record per condition (cached)."""
+def _split_record(name: str, subset: str, radius: float, det: dict, conditions: dict) -> dict:
+    return {"name": name, "subset": subset, "radius": radius, "joints": det["joints"], "bodies": det["bodies"],
+            "conditions": {str(cid): rec for cid, rec in conditions.items()}}
+
+
+def _split_job(shared, item) -> dict:
+    """What one test image of the split protocol lacks: its detection records (where
+    ``detect``) and, per condition id in ``todo``, its ``(optimization record, prediction)``."""
+    detectors, config = shared
+    sample, index, radius, detect, todo = item
     label = sample.label
     truth = scoring_truth(label)
-    radius = match_radius(label.width, label.height, config.evaluate.match_radius)
-    folder = out / "cache" / subset
-    grey_cache: list = []
+    grey = load_grey(sample.image_path)
     features: dict = {}  # geodesic features, shared by the variants of this image
-
-    def grey():
-        if not grey_cache:
-            grey_cache.append(load_grey(sample.image_path))
-        return grey_cache[0]
-
-    det = cached_json(folder / f"{sample.name}.detections.json",
-                      lambda: detection_records(detectors, config, grey(), truth, radius, features))
-    rec = {"name": sample.name, "subset": subset, "radius": radius, "joints": det["joints"],
-           "bodies": det["bodies"], "conditions": {}}
-    for cid in conditions:
+    out = {"detections": detection_records(detectors, config, grey, truth, radius, features) if detect else None,
+           "conditions": {}}
+    for cid in todo:
         cond = CONDITIONS[cid]
-
-        def compute(cond=cond):
-            stages = detectors.stages(config, cond.joints, cond.bodies, cond.constraints, features,
-                                      cond.engine_for(config))
-            record, prediction = evaluate_image(stages, grey(), 1.0, label, truth, radius, config.train.seed + index)
-            atomic_write_json(out / "predictions" / f"c{cond.id}" / f"{sample.name}.json", prediction)
-            return record
-
-        rec["conditions"][str(cid)] = cached_json(folder / f"{sample.name}.c{cid}.json", compute)
-    return rec
+        stages = detectors.stages(config, cond.joints, cond.bodies, cond.constraints, features,
+                                  cond.engine_for(config))
+        out["conditions"][cid] = evaluate_image(stages, grey, 1.0, label, truth, radius, config.train.seed + index)
+    return out
 
 
 def detection_records(detectors: SubsetDetectors, config: Config, grey: np.ndarray, truth: Truth, radius: float,

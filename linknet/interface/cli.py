@@ -205,7 +205,7 @@ def _cmd_export(args) -> int:
     return 0
 
 
-def _executor_arguments(p: argparse.ArgumentParser) -> None:
+def executor_arguments(p: argparse.ArgumentParser) -> None:
     """``--workers`` and ``--scheduler``, shared by ``linknet recognize`` and ``evaluate.py``."""
     p.add_argument("--workers", type=int, default=1,
                    help="local worker processes (default 1: in this process; 0: one per core)")
@@ -251,7 +251,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--crank", default=None, help="driving crank as 'G,M' (ground pivot, moving joint)")
     r.add_argument("--set", action="append", default=[], metavar="optimizer.KEY=VALUE",
                    help="change an optimizer setting, e.g. --set optimizer.runs=1 (faster, less thorough)")
-    _executor_arguments(r)
+    executor_arguments(r)
     r.add_argument("--force", action="store_true",
                    help="recognize every image again (default: skip images whose outputs exist and match "
                         "the model, settings and image)")
