@@ -149,6 +149,30 @@ def test_output_is_spec_section_2(tmp_path, capsys, figure, label_as_vision, unt
     assert not [p for p in (tmp_path / "o").iterdir() if p.name.startswith(".")]  # no temp files left
 
 
+def test_recognize_a_folder_on_two_workers_then_resume(tmp_path, capsys, figure, label_as_vision,
+                                                      untrained_checkpoint):
+    rgb, _ = figure
+    (tmp_path / "figs").mkdir()
+    for k in range(3):
+        Image.fromarray(rgb).save(tmp_path / "figs" / f"f{k}.png")
+    (tmp_path / "figs" / "notes.txt").write_text("not an image, and not picked up")
+    argv = ["recognize", str(tmp_path / "figs"), "--out", str(tmp_path / "o"), "--checkpoint",
+            str(untrained_checkpoint), "--set", "optimizer.runs=1", "--workers", "2"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "3 images in 2 local processes" in out and "3 done, 0 skipped" in out
+    first = {p.name: p.read_bytes() for p in (tmp_path / "o").glob("f*.json")}
+    assert sorted(first) == ["f0.json", "f1.json", "f2.json"]
+    assert main(argv) == 0
+    assert "0 done, 3 skipped" in capsys.readouterr().out
+    (tmp_path / "o" / "f1.json").unlink()  # as a killed run leaves it: the image not finished
+    assert main(argv[:-2]) == 0  # now in this process
+    assert "1 done, 2 skipped" in capsys.readouterr().out
+    assert main([*argv, "--force"]) == 0
+    assert "3 done, 0 skipped" in capsys.readouterr().out
+    assert {p.name: p.read_bytes() for p in (tmp_path / "o").glob("f*.json")} == first
+
+
 def test_recognize_and_animate_in_one_call(tmp_path, capsys, figure, label_as_vision, untrained_checkpoint):
     rgb, lk = figure
     Image.fromarray(rgb).save(tmp_path / "f.png")

@@ -181,6 +181,24 @@ def test_evaluate_dataset_resumes_after_kill(tmp_path):
     assert stages.calls == 1
 
 
+def test_evaluate_dataset_on_worker_processes_writes_what_this_process_writes(tmp_path):
+    from linknet.executor import make_executor
+
+    samples, labels = _dataset(tmp_path)
+    serial, _ = evaluate_dataset(FakeStages(labels), samples, tmp_path / "serial", load=_load)
+    with make_executor(2) as executor:
+        pooled, records = evaluate_dataset(FakeStages(labels), samples, tmp_path / "pool", load=_load,
+                                           executor=executor)
+    assert [r["name"] for r in records] == [s.name for s in samples]  # input order, whoever finished first
+    assert json.dumps(pooled["per_image"]) == json.dumps(serial["per_image"])
+    for s in samples:
+        assert ((tmp_path / "pool" / "predictions" / f"{s.name}.json").read_bytes()
+                == (tmp_path / "serial" / "predictions" / f"{s.name}.json").read_bytes())
+        cached = [json.loads((tmp_path / k / "cache" / f"{s.name}.json").read_text()) for k in ("pool", "serial")]
+        assert [{k: v for k, v in c.items() if k != "seconds"} for c in cached][0] == \
+            {k: v for k, v in cached[1].items() if k != "seconds"}  # all but the timings
+
+
 def test_extra_points_are_ignored(tmp_path):
     samples, labels = _dataset(tmp_path, 1)
 

@@ -531,10 +531,16 @@ def evaluate_split(split: str, config: Config, out: str | Path, conditions: Iter
     _, test_subsets = split_subsets(split)
     records: list[dict] = []
     timings: dict = {}
+    plans = []
     for subset in tuple(config.data.test_subsets or test_subsets):
         train, test = _subset_samples(samples, subset, config, max_images)
         if not test:
             raise LinknetError(f"test subset {subset!r} has no images", split)
+        plans.append((subset, train, test))
+    if executor is not None and executor.workers > 1:
+        # the subsets' detectors side by side, one worker each; in this process they train in turn
+        train_subsets([(subset, train) for subset, train, _ in plans], config, out, executor, progress, log)
+    for subset, train, test in plans:
         subset_records, timings[subset] = evaluate_subset(subset, train, test, config, out, conditions,
                                                           progress, log, executor)
         records += subset_records
@@ -634,18 +640,56 @@ def cached_detectors(path: Path, train: list, config: Config, progress: bool = F
                      log: Callable[[str], None] = lambda msg: None, subset: str = "") -> SubsetDetectors:
     """One test subset's detectors, read from ``path`` or trained on the ``train`` samples
     (:func:`linknet.pipeline.train_subset_detectors`) and written there atomically."""
+    det = _read_detectors(path)
+    if det is None:
+        log(f"training detectors without subset {subset} on {len(train)} images")
+        det = SubsetDetectors.from_state(_write_detectors(path, _train_job(config, (train, progress))[0]))
+    return det
+
+
+def train_subsets(plans: list[tuple[str, list]], config: Config, out: Path, executor,
+                  progress: bool = False, log: Callable[[str], None] = lambda msg: None) -> None:
+    """Train on ``executor`` the detectors of each ``(held-out subset, training samples)`` whose
+    ``out/cache/SUBSET/detectors.pt`` is missing or unreadable; written here as each ends, with
+    its training seconds (what :func:`evaluate_subset` then reads back)."""
+    todo = [(subset, train) for subset, train in plans
+            if _read_detectors(out / "cache" / subset / "detectors.pt") is None]
+    if not todo:
+        return
+    log(f"training the detectors of {len(todo)} subsets {executor.where}: "
+        + ", ".join(f"without {subset} on {len(train)} images" for subset, train in todo))
+    bar = tqdm(total=len(todo), desc="training", unit="subset", disable=not progress)
+    for k, result in executor.map(_train_job, config, [(train, False) for _, train in todo]):
+        subset = todo[k][0]
+        state, seconds = _job_result(result, f"detectors without {subset}")
+        folder = out / "cache" / subset
+        _write_detectors(folder / "detectors.pt", state)
+        accumulate_seconds(folder / "seconds.json", {"training": seconds}, replace=("training",))
+        bar.update(1)
+    bar.close()
+
+
+def _train_job(config: Config, item) -> tuple[dict, float]:
+    """Train one subset's detectors: ``(their state, seconds)``."""
+    train, progress = item
+    t0 = time.perf_counter()
+    images = [load_grey(s.image_path) for s in train]
+    det = train_subset_detectors(images, [s.label for s in train], config, config.train.seed, progress)
+    return det.to_state(), time.perf_counter() - t0
+
+
+def _read_detectors(path: Path) -> SubsetDetectors | None:
     if path.is_file():
         try:
             return SubsetDetectors.from_state(torch.load(path, map_location="cpu", weights_only=True))
         except Exception:  # a stale or foreign file: train again
             pass
-    log(f"training detectors without subset {subset} on {len(train)} images")
-    images = [load_grey(s.image_path) for s in train]
-    labels = [s.label for s in train]
-    det = train_subset_detectors(images, labels, config, config.train.seed, progress)
-    state = det.to_state()
+    return None
+
+
+def _write_detectors(path: Path, state: dict) -> dict:
     atomic_write(path, lambda f: torch.save(state, f))
-    return det
+    return state
 
 
 def split_results(split: str, records: list[dict], conditions: Iterable[int], radius_fraction: float,
