@@ -87,7 +87,7 @@ def main(argv=None) -> int:
         print(f"evaluate: images recognized {executor.where}", file=sys.stderr)
         out, report = (split_main if args.split else data_main)(args, executor)
     print(f"wrote {out / 'results.json'} and {report} in {time.perf_counter() - start:.0f} s "
-          f"({time.process_time() - start_cpu:.0f} s CPU)", file=sys.stderr)
+          f"({time.process_time() - start_cpu:.0f} s CPU in this process)", file=sys.stderr)
     return 0
 
 

@@ -299,22 +299,21 @@ def _tree(folder):
     return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(Path(folder).rglob("*")) if p.is_file()}
 
 
-def test_a_local_dask_cluster_writes_the_same_bytes_as_this_process(tmp_path, tiny_model_and_figures):
-    distributed = pytest.importorskip("distributed", reason="the 'cluster' extra is not installed")
-    from linknet.executor import make_executor
-    from linknet.interface.recognize import BatchSettings, recognize_files
+def test_recognize_of_a_folder_on_a_local_dask_cluster_writes_what_this_process_writes(
+        tmp_path, tiny_model_and_figures):
+    pytest.importorskip("distributed", reason="the 'cluster' extra is not installed")
+    from linknet.interface.cli import main
+    from linknet.pipeline import save_model
 
     model, paths = tiny_model_and_figures
-    settings = BatchSettings(seed=3, animate=True)
-    trees = {}
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster:
-        for kind, spec in (("serial", {}), ("cluster", {"scheduler": cluster.scheduler_address})):
-            with make_executor(**spec) as executor:
-                ended = list(recognize_files(model, paths[:2], tmp_path / kind, settings, executor))
-            assert [e.status for e in ended] == ["done", "done"]
-            trees[kind] = _tree(tmp_path / kind)
-    assert trees["serial"] == trees["cluster"]
-    assert {"figure0.json", "figure0.png", "records/figure0.json"} <= set(trees["serial"])
+    save_model(model, tmp_path / "tiny.pt")
+    folder = paths[0].parent
+    argv = ["recognize", str(folder), "--checkpoint", str(tmp_path / "tiny.pt"), "--seed", "3", "--animate"]
+    assert main([*argv, "--out", str(tmp_path / "serial")]) == 0
+    assert main([*argv, "--out", str(tmp_path / "cluster"), "--scheduler", "local", "--workers", "2"]) == 0
+    serial, cluster = _tree(tmp_path / "serial"), _tree(tmp_path / "cluster")
+    assert serial == cluster
+    assert {"figure0.json", "figure0.png", "records/figure0.json", "config.yaml"} <= set(serial)
 
 
 def test_a_batch_run_again_skips_what_is_done_and_redoes_what_changed(tmp_path, tiny_model_and_figures):
