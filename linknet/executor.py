@@ -208,8 +208,14 @@ class DaskExecutor(SerialExecutor):
         self._cluster = None
         try:
             if scheduler == "local":
-                self._cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
-                                             processes=True, dashboard_address=None)
+                import dask
+
+                # Dask's nanny fixes glibc's trim threshold (MALLOC_TRIM_THRESHOLD_), which also
+                # stops its adaptive mmap threshold: every large array is then mapped and unmapped
+                # afresh, and recognition ran 1.7 times slower in a worker than in this process
+                with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+                    self._cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
+                                                 processes=True, dashboard_address=None)
                 self.client = Client(self._cluster)
             else:
                 self.client = Client(scheduler, timeout=CONNECT_TIMEOUT)
