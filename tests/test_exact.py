@@ -8,7 +8,7 @@ from bench.bench_optimize import noisy_candidates
 
 from linknet.candidates import Candidates
 from linknet.config import OptimizerConfig
-from linknet.structure.exact import ExactSearch, candidate_log_odds, exact_optimize
+from linknet.structure.exact import ExactSearch, Held, candidate_log_odds, exact_optimize
 from linknet.structure.optimize import candidate_edges, optimize
 
 EXACT = OptimizerConfig(engine="exact")
@@ -153,3 +153,59 @@ def test_a_spent_budget_hands_over_to_nsga2(monkeypatch):
     assert res.extra["exhausted"] and res.extra["fallback"] == "fast"
     nsga = optimize(c, OptimizerConfig(engine="fast", population_factor=40, generations=12, runs=2), seed=4)
     assert [candidate_edges(s) for s in res.solutions] == [candidate_edges(s) for s in nsga.solutions]
+
+
+def _random_held(search: ExactSearch, rng) -> Held:
+    """Corrections of a user: a joint or two kept, an edge kept, a pivot marked, one unmarked."""
+    n, edges = search.n, [tuple(int(v) for v in e) for e in search.candidates.edges.tolist()]
+    joints = rng.choice(n, size=2, replace=False)
+    return Held(joints=frozenset({int(joints[0])}), edges=frozenset({edges[int(rng.integers(len(edges)))]}),
+                ground=frozenset({int(joints[1])}) if rng.random() < 0.5 else frozenset(),
+                not_ground=frozenset({int(rng.integers(n))}) - {int(joints[1])})
+
+
+def _honours(hyp, search: ExactSearch, held: Held) -> bool:
+    edges = {tuple(int(v) for v in search.candidates.edges[e]) for e in np.flatnonzero(hyp.edge_present)}
+    used = {j for e in edges for j in e}
+    return (held.edges <= edges and held.joints <= used and held.ground <= set(hyp.ground)
+            and not held.not_ground & set(hyp.ground))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_held_corrections_are_honoured_exactly(seed):
+    # the branch and bound with a user's corrections held finds what brute force over every body
+    # set finds among the hypotheses that honour them, and every answer honours them
+    rng = np.random.default_rng(10 + seed)
+    lk = [four_bar, watt_six_bar][seed % 2]()
+    c, _ = noisy_candidates(lk, rng, false_joints=1 + seed % 2)
+    c = Candidates(c.joints, c.joint_confidence, c.edges, c.edge_confidence,
+                   np.clip(rng.uniform(0.05, 0.95, c.num_joints), 0.05, 0.95),
+                   np.clip(rng.uniform(0.05, 0.95, len(c.edges)), 0.05, 0.95))
+    held = _random_held(ExactSearch(c), rng)
+    fast = ExactSearch(c, held=held).solve(5)
+    slow = brute_force(ExactSearch(c, held=held), 5)
+    assert [h.log_posterior for h in fast] == pytest.approx([h.log_posterior for h in slow])
+    assert [h.edge_present.tolist() for h in fast] == [h.edge_present.tolist() for h in slow]
+    search = ExactSearch(c, held=held)
+    assert all(_honours(h, search, held) for h in fast)
+
+
+def test_held_corrections_move_the_answer():
+    # the truth ranks first; holding a false edge in (or a true pivot off the ground) gives
+    # answers that all take it (keep it off), and an impossible correction the evidence answer
+    c, truth = calibrated(four_bar(), np.random.default_rng(0), false_joints=2)
+    free = exact_optimize(c, EXACT)
+    assert candidate_edges(free.solutions[0]) == truth
+    false_edge = next(tuple(int(v) for v in e) for e in c.edges.tolist() if tuple(e) not in truth)
+    res = exact_optimize(c, EXACT, held=Held(edges=frozenset({false_edge})))
+    assert res.solutions and all(false_edge in candidate_edges(s) for s in res.solutions)
+    pivot = next(iter(_pivots(c, four_bar())))
+    res = exact_optimize(c, EXACT, held=Held(not_ground=frozenset({pivot})))
+    for s in res.solutions:
+        assert pivot not in {s.candidate_joints[g] for g in s.linkage.ground}
+    # a joint no candidate edge touches cannot be used: the one answer is infeasible evidence
+    lonely = Candidates(np.r_[c.joints, [[999.0, 999.0]]], np.r_[c.joint_confidence, 1.0], c.edges,
+                        c.edge_confidence, np.r_[c.joint_probability, 0.9], c.edge_probability)
+    res = exact_optimize(lonely, EXACT, held=Held(joints=frozenset({c.num_joints})))
+    assert len(res.solutions) == 1 and not res.solutions[0].feasible
+    assert "fallback" not in res.extra

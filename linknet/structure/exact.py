@@ -40,6 +40,13 @@ below the best case, then 8, 16, ... until k answers are found or nothing is lef
 are the k best distinct edge sets, best first; of two equal ones (the same loop with another
 link as the frame) the one with the lower pivots. Exactness is tested against brute force.
 
+Corrections held fixed (``linknet serve``): a :class:`Held` names candidate joints that must be
+used, candidate edges that must be present, pivots that must be ground and joints that must not
+be; a deleted joint or edge is simply not a candidate. The search enforces them exactly: a
+branch is cut as soon as a held joint or edge is closed (every body holding it decided) without
+being taken, a hypothesis whose free ends or frame joints include a joint held off the ground is
+invalid, and the held pivots join the forced ones of the ground set.
+
 An integer program with ``scipy.optimize.milp`` (HiGHS) was tried first, with the constraints
 above linear and the k best found by no-good cuts: each program took 0.05-1 s on this machine's
 label-made six-bars (HiGHS's root work, 1-20 nodes), and k = 5 answers needed 5-20 programs, so
@@ -115,6 +122,23 @@ class Hypothesis:
     log_posterior: float
 
 
+@dataclass(frozen=True)
+class Held:
+    """A user's corrections, held fixed by the search (candidate indices).
+
+    ``joints``: must be used; ``edges``: ``(i, j)``, ``i < j``, must be present; ``ground``: must
+    be ground pivots (and so used); ``not_ground``: must not be ground pivots.
+    """
+
+    joints: frozenset = frozenset()
+    edges: frozenset = frozenset()
+    ground: frozenset = frozenset()
+    not_ground: frozenset = frozenset()
+
+    def __bool__(self) -> bool:
+        return bool(self.joints or self.edges or self.ground or self.not_ground)
+
+
 class ExactSearch:
     """The k most probable valid hypotheses of one image's candidates (module docstring).
 
@@ -129,12 +153,13 @@ class ExactSearch:
             found so far and says so (``exhausted``). Both are counts, so a result never depends
             on the machine's speed.
         max_ground: the most ground pivots a mechanism may have.
+        held: corrections every answer must honour (:class:`Held`), or None.
     """
 
     def __init__(self, candidates: Candidates, body_prior: float = 1.5, frame_prior: float = 0.0,
                  dof: int = 1, max_body_joints: int = 4, constraints: str = "graph",
                  max_bodies: int = 1000, max_nodes: int = 400_000, max_ground: int = 4,
-                 max_work: int = 10**9):
+                 max_work: int = 10**9, held: Held | None = None):
         self.candidates = candidates
         n, e = candidates.num_joints, candidates.edges
         self.n, self.m = n, len(e)
@@ -201,6 +226,30 @@ class ExactSearch:
                             for w, (a, _), t in zip(self.joint_odds, two, self.positive_odds)]
         self.frame_relief = max(0.0, self.body_prior - self.frame_prior)
         self.joint_odds = [float(v) for v in self.joint_odds]
+        self._hold(held or Held())
+
+    def _hold(self, held: Held) -> None:
+        """Where each held joint and edge is closed (its last body), to cut a branch there."""
+        self.held = held
+        unknown = [e for e in held.edges if tuple(e) not in self.edge_index]
+        self.held_joints = set(held.joints) | set(held.ground) | {v for e in held.edges for v in e}
+        self.held_mask = sum(1 << self.edge_index[tuple(e)] for e in held.edges if tuple(e) in self.edge_index)
+        self.not_ground = set(held.not_ground)
+        last_edge = {}
+        for b, es in enumerate(self.body_edges):
+            for e in es:
+                last_edge[e] = b
+        self.held_closes = [[] for _ in self.bodies]
+        for e in (self.edge_index[tuple(e)] for e in held.edges if tuple(e) in self.edge_index):
+            if e in last_edge:
+                self.held_closes[last_edge[e]].append(e)
+        in_body = {j for body in self.bodies for j in body}
+        # a held joint or edge that no candidate body holds (or outside the candidates) can
+        # never be taken: nothing meets the corrections
+        self.impossible = bool(unknown) or bool(self.held_joints - in_body) or any(
+            self.edge_index[tuple(e)] not in last_edge for e in held.edges if tuple(e) in self.edge_index)
+        if self.held_joints & self.not_ground & set(held.ground):
+            self.impossible = True
 
     def solve(self, k: int = 5) -> list[Hypothesis]:
         """The ``k`` best valid hypotheses (distinct edge sets), best first; fewer when fewer exist.
@@ -210,7 +259,7 @@ class ExactSearch:
         """
         self._found: dict[int, Hypothesis] = {}
         self._k = k
-        if not self.bodies:
+        if not self.bodies or self.impossible:
             return []
         # one frame of _dfs and one of _next per body decided, a few more per leaf
         limit = sys.getrecursionlimit()
@@ -307,6 +356,12 @@ class ExactSearch:
             for j in self.closes[b]:
                 if j in frame and counts[j] == 0:
                     return
+        for e in self.held_closes[b]:
+            if not (used >> e) & 1:
+                return  # a held edge that no later body can take
+        for j in self.closes[b]:
+            if counts[j] == 0 and j in self.held_joints:
+                return  # a held joint left unused (a frame joint is also on a moving body)
         touch = self._touch
         touched = []
         ok = True
@@ -331,6 +386,8 @@ class ExactSearch:
 
     def _leaf(self, used: int, score: float, counts: list, moving: int, frame, chosen) -> None:
         old = self._found.get(used)
+        if used & self.held_mask != self.held_mask:
+            return
         if score <= self._kth or moving < 3 or (old is not None and old.log_posterior > score + TIE):
             return
         frame_joints = set(frame or ())
@@ -338,7 +395,9 @@ class ExactSearch:
             return  # a frame pivot that carries no moving body
         bodies = [self.bodies[b] for b in chosen if self.bodies[b] != frame]
         joints = sorted({j for body in bodies for j in body})
-        forced = tuple(sorted({j for j in joints if counts[j] == 1} | frame_joints))
+        forced = tuple(sorted({j for j in joints if counts[j] == 1} | frame_joints | set(self.held.ground)))
+        if self.not_ground.intersection(forced) or not self.held_joints <= set(joints) | frame_joints:
+            return
         g2 = 3 * moving - 2 * sum(len(body) for body in bodies) + 2 * len(joints) - self.dof
         if g2 % 2 or g2 // 2 < max(2, len(forced)) or g2 // 2 > self.max_ground:
             return
@@ -368,7 +427,8 @@ class ExactSearch:
         for c, body in enumerate(bodies):
             C[[index[j] for j in body], c] = 1
         ground = lowest_ground_set(self.candidates.joints[joints], local, C,
-                                   tuple(index[j] for j in forced), g, self.dof)
+                                   tuple(index[j] for j in forced), g, self.dof,
+                                   exclude=tuple(index[j] for j in self.not_ground if j in index))
         if ground is None:
             return None
         return Hypothesis(present, tuple(bodies) + ((frame,) if frame else ()), frame,
@@ -379,7 +439,8 @@ def _pair(a: int, b: int) -> tuple[int, int]:
     return (a, b) if a < b else (b, a)
 
 
-def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int = 0) -> OptimizationResult:
+def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int = 0,
+                   held: Held | None = None) -> OptimizationResult:
     """h3 by the exact engine: the ``config.k_best`` most probable mechanisms, best first.
 
     Deterministic (``seed`` is recorded only, or seeds the fallback); one :class:`RunResult` holds
@@ -392,38 +453,54 @@ def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int 
     user starts from what the detectors saw. ``extra`` records each answer's log posterior, the
     search nodes and whether the budget ran out (then the answers are the best found, not
     proven best).
+
+    ``held``: a user's corrections (:class:`Held`), honoured by every answer. NSGA-II cannot
+    hold them, so there is no fallback then: where nothing valid is found, the one answer is the
+    evidence with the held edges added and the held pivots marked, infeasible.
     """
     t0 = time.perf_counter()
+    held = held or Held()
     solutions: list[Solution] = []
     extra: dict = {"log_posterior": [], "nodes": 0, "exhausted": False}
     if candidates.num_joints >= 2 and len(candidates.edges):
         search = ExactSearch(candidates, config.body_prior, config.frame_prior, config.dof,
                              config.max_body_joints, config.constraints, max_nodes=MAX_NODES,
-                             max_work=MAX_WORK)
+                             max_work=MAX_WORK, held=held)
         problem = StructureProblem(candidates, config.constraints, config.min_joint_distance)
         for hyp in search.solve(config.k_best):
             solutions.append(hypothesis_solution(problem, hyp))
             extra["log_posterior"].append(hyp.log_posterior)
         extra.update(nodes=search.nodes, exhausted=search.exhausted)
-        if not solutions and search.exhausted:
+        if not solutions and search.exhausted and not held:
             # the budget ran out before any valid mechanism: the paper's search takes over
             fallback = optimize(candidates, replace(config, engine=FALLBACK_ENGINE), seed)
             solutions = list(fallback.solutions)
             extra["fallback"] = FALLBACK_ENGINE
         if not solutions:
-            solutions.append(evidence_solution(problem, search.edge_odds))
+            solutions.append(evidence_solution(problem, search.edge_odds, held, search.edge_index))
     seconds = time.perf_counter() - t0
     run = RunResult(int(seed), tuple(solutions), seconds, len(solutions), len(solutions))
     return OptimizationResult(tuple(solutions), (run,), int(seed), config.constraints, "exact",
                               "log_posterior", extra)
 
 
-def evidence_solution(problem: StructureProblem, edge_odds: np.ndarray) -> Solution:
-    """The infeasible answer of the evidence alone (see :func:`exact_optimize`)."""
+def evidence_solution(problem: StructureProblem, edge_odds: np.ndarray, held: Held | None = None,
+                      edge_index: dict | None = None) -> Solution:
+    """The infeasible answer of the evidence alone (see :func:`exact_optimize`), with the held
+    edges present and the held pivots (on a present edge) ground."""
     present = np.asarray(edge_odds) > 0
+    held = held or Held()
+    for e in held.edges:
+        if edge_index and tuple(e) in edge_index:
+            present[edge_index[tuple(e)]] = True
     if not present.any():
         present[int(np.argmax(edge_odds))] = True
-    return edge_solution(problem, present, None, feasible=False)
+    solution = edge_solution(problem, present, None, feasible=False)
+    if not (held.ground or held.not_ground):
+        return solution
+    lk, cj = solution.linkage, solution.candidate_joints
+    ground = {g for g in lk.ground if cj[g] not in held.not_ground} | {k for k, c in enumerate(cj) if c in held.ground}
+    return replace(solution, linkage=Linkage(lk.joints, lk.edges, ground))
 
 
 def hypothesis_solution(problem: StructureProblem, hyp: Hypothesis) -> Solution:

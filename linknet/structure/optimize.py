@@ -758,7 +758,7 @@ def _mobility_search(joints, edges, m, single, g, max_sets):
 
 
 def lowest_ground_set(joints, edges, C: np.ndarray, forced: tuple[int, ...], g: int, dof: int = 1,
-                      max_sets: int = 64) -> tuple[int, ...] | None:
+                      max_sets: int = 64, exclude: tuple[int, ...] = ()) -> tuple[int, ...] | None:
     """The lowest set of ``g`` ground pivots that makes the mechanism move with ``dof`` degrees of
     freedom at the drawn pose, or None.
 
@@ -766,10 +766,11 @@ def lowest_ground_set(joints, edges, C: np.ndarray, forced: tuple[int, ...], g: 
     than g, consist of forced joints), at most ``max_sets`` of them; a set that pins a moving body
     (a column of ``C`` ``(n, bodies)``) at two pivots is skipped; of the sets that pass
     :func:`~linknet.mechanics.kinematics.kinematic_dof` the one with the largest mean y is taken.
+    No joint of ``exclude`` is added to the forced ones (a user said it is no ground pivot).
     """
     in_body = [int(v) for v in np.flatnonzero(C.sum(axis=1) > 0)]
     if g > len(forced):
-        rest = [v for v in in_body if v not in forced]
+        rest = [v for v in in_body if v not in forced and v not in exclude]
         sets = (tuple(sorted(forced + extra)) for extra in itertools.combinations(rest, g - len(forced)))
     else:
         sets = itertools.combinations(forced, g)
