@@ -14,6 +14,9 @@ the command line, the evaluation and the studies call it and never rebuild it.
 - :func:`recognize`: every stage on one image at working scale (:func:`prepare_image`), a
   :class:`Recognition`; :meth:`Recognition.to_input` maps it to the input's pixels and
   :meth:`Recognition.to_json` writes SPEC section 2.
+- :func:`resolve` and :func:`score_joint_pairs`: what a correction in ``linknet serve`` reruns, h3
+  with the user's corrections held fixed and g2 on one joint's pairs; the other stages do not
+  rerun.
 - :func:`train`: the shipped model (g1 on every image, g2 by stacked k-fold learning, section
   5.2.1); :func:`train_subset_detectors`: every variant the split protocol compares.
 """
@@ -287,6 +290,33 @@ def recognize(stages: Model | Stages, grey: np.ndarray, seed: int = 0) -> Recogn
 def recognize_image(model: Model | Stages, prepared: PreparedImage, seed: int = 0) -> Recognition:
     """:func:`recognize` on a prepared image, in the input's pixels."""
     return recognize(model, prepared.grey, seed).to_input(prepared.scale)
+
+
+# --------------------------------------------------------------------------- corrections
+
+
+def resolve(config: Config, cands: Candidates, held=None, seed: int = 0):
+    """h3 again after a user's corrections (``linknet serve``): the exact search on the corrected
+    candidates with ``held`` (a :class:`~linknet.structure.exact.Held`) honoured by every answer,
+    whatever engine ``config`` names (NSGA-II cannot hold corrections)."""
+    from linknet.structure.exact import exact_optimize
+
+    return exact_optimize(cands, config.optimizer, seed=seed, held=held)
+
+
+def score_joint_pairs(model: Model, prepared: PreparedImage, joints: np.ndarray, confidence: np.ndarray,
+                      joint: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """g2 on the pairs of joint ``joint`` with every other of ``joints`` ``(K, 2)`` (input pixels),
+    as the recognizer scores them: ``(others (P,), confidence (P,), calibrated probability (P,)
+    or None)`` of the positive pairs only (g2's decision)."""
+    stages = model_stages(model)
+    xy = prepared.to_working(np.asarray(joints, np.float64).reshape(-1, 2))
+    pairs, pconf = stages.score_pairs(prepared.grey, xy, np.asarray(confidence, np.float64))
+    pairs, pconf = np.asarray(pairs, np.int64).reshape(-1, 2), np.asarray(pconf, np.float64).reshape(-1)
+    mine = ((pairs[:, 0] == joint) | (pairs[:, 1] == joint)) & (pconf > 0)
+    others = np.where(pairs[mine, 0] == joint, pairs[mine, 1], pairs[mine, 0])
+    prob = model.calibration.bodies(pconf[mine]) if model.calibration is not None else None
+    return others, pconf[mine], prob
 
 
 # --------------------------------------------------------------------------- training

@@ -209,3 +209,16 @@ def test_held_corrections_move_the_answer():
     res = exact_optimize(lonely, EXACT, held=Held(joints=frozenset({c.num_joints})))
     assert len(res.solutions) == 1 and not res.solutions[0].feasible
     assert "fallback" not in res.extra
+
+
+def test_a_spent_budget_keeps_only_nsga2_answers_that_honour_the_corrections(monkeypatch):
+    from linknet.structure import exact
+
+    c, truth = calibrated(watt_six_bar(), np.random.default_rng(0))
+    monkeypatch.setattr(exact, "MAX_NODES", 3)
+    small = OptimizerConfig(engine="exact", population_factor=40, generations=12, runs=2)
+    free = optimize(c, small, seed=4)
+    edge = sorted(candidate_edges(free.solutions[1]) - candidate_edges(free.solutions[0]))[0]
+    res = exact_optimize(c, small, seed=4, held=Held(edges=frozenset({edge})))
+    assert res.extra["fallback"] == "fast" and res.solutions
+    assert all(edge in candidate_edges(s) for s in res.solutions)

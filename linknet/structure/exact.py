@@ -71,6 +71,7 @@ from linknet.structure.optimize import (
     Engine,
     OptimizationResult,
     Phenotype,
+    candidate_edges,
     RunResult,
     StructureProblem,
     infer_ground,
@@ -455,8 +456,9 @@ def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int 
     proven best).
 
     ``held``: a user's corrections (:class:`Held`), honoured by every answer. NSGA-II cannot
-    hold them, so there is no fallback then: where nothing valid is found, the one answer is the
-    evidence with the held edges added and the held pivots marked, infeasible.
+    hold them inside its search, so where it answers only its answers that take every held joint
+    and edge are kept, their pivots corrected by the held marks; where nothing is left, the one
+    answer is the evidence with the held edges added and the held pivots marked, infeasible.
     """
     t0 = time.perf_counter()
     held = held or Held()
@@ -471,10 +473,10 @@ def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int 
             solutions.append(hypothesis_solution(problem, hyp))
             extra["log_posterior"].append(hyp.log_posterior)
         extra.update(nodes=search.nodes, exhausted=search.exhausted)
-        if not solutions and search.exhausted and not held:
+        if not solutions and search.exhausted:
             # the budget ran out before any valid mechanism: the paper's search takes over
             fallback = optimize(candidates, replace(config, engine=FALLBACK_ENGINE), seed)
-            solutions = list(fallback.solutions)
+            solutions = [h for h in (held_solution(s, held) for s in fallback.solutions) if h is not None]
             extra["fallback"] = FALLBACK_ENGINE
         if not solutions:
             solutions.append(evidence_solution(problem, search.edge_odds, held, search.edge_index))
@@ -482,6 +484,20 @@ def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int 
     run = RunResult(int(seed), tuple(solutions), seconds, len(solutions), len(solutions))
     return OptimizationResult(tuple(solutions), (run,), int(seed), config.constraints, "exact",
                               "log_posterior", extra)
+
+
+def held_solution(solution: Solution, held: Held) -> Solution | None:
+    """``solution`` if it takes every held joint and edge (None if not), its pivots corrected
+    by the held marks."""
+    edges = candidate_edges(solution)
+    used = set(solution.candidate_joints)
+    if not (set(held.edges) <= edges and (set(held.joints) | set(held.ground)) <= used):
+        return None
+    if not (held.ground or held.not_ground):
+        return solution
+    lk, cj = solution.linkage, solution.candidate_joints
+    ground = {g for g in lk.ground if cj[g] not in held.not_ground} | {k for k, c in enumerate(cj) if c in held.ground}
+    return replace(solution, linkage=Linkage(lk.joints, lk.edges, ground))
 
 
 def evidence_solution(problem: StructureProblem, edge_odds: np.ndarray, held: Held | None = None,

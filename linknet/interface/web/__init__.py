@@ -1,0 +1,1 @@
+"""``linknet serve``: correct a recognition in the browser and watch it move (needs the ``web`` extra)."""
