@@ -1,4 +1,4 @@
-"""The ``linknet`` command: generate, show, import-labelme, recognize, animate, export.
+"""The ``linknet`` command: generate, show, import-labelme, recognize, animate, export, serve.
 
 A thin layer over the library: it parses arguments, calls library functions and prints. A user's
 mistake (a :class:`~linknet.errors.LinknetError`) is printed as one line on stderr with exit
@@ -194,6 +194,27 @@ def _cmd_export(args) -> int:
     return 0
 
 
+def _cmd_serve(args) -> int:
+    import tempfile
+
+    try:
+        import uvicorn
+
+        from linknet.interface.web.app import create_app
+    except ImportError as e:
+        raise LinknetError(f"linknet serve needs the web extra (pip install -e \".[web]\"): {e}") from None
+    from linknet.interface.recognize import load_default_model
+    from linknet.pipeline import load_model
+
+    model = load_model(args.checkpoint) if args.checkpoint else load_default_model(args.style)
+    workdir = Path(args.workdir) if args.workdir else Path(tempfile.gettempdir()) / "linknet-serve"
+    app = create_app(model, workdir, max_age_hours=args.max_age_hours)
+    host = f"[{args.host}]" if ":" in args.host else args.host
+    print(f"linknet serve: http://{host}:{args.port}/ (work folders in {workdir}; Ctrl-C stops)", flush=True)
+    uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="linknet", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -247,6 +268,16 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--rank", type=int, default=1)
     x.add_argument("--crank", default=None)
     x.set_defaults(func=_cmd_export)
+
+    w = sub.add_parser("serve", help="correct recognitions in the browser and watch them move (pip install -e \".[web]\")")
+    w.add_argument("--port", type=int, default=8000)
+    w.add_argument("--host", default="127.0.0.1", help="address to bind (default: this machine only)")
+    w.add_argument("--checkpoint", default=None, help="a model from train.py (default: the shipped one)")
+    w.add_argument("--style", choices=["textbook", "sketch"], default="textbook",
+                   help="which shipped model to use when no checkpoint is given")
+    w.add_argument("--workdir", default=None, help="where each upload's folder goes (default: TMP/linknet-serve)")
+    w.add_argument("--max-age-hours", type=float, default=12.0, help="remove work folders untouched this long")
+    w.set_defaults(func=_cmd_serve)
     return p
 
 

@@ -16,6 +16,7 @@ API (every error is an HTTP 4xx with ``{"error": "one line"}``; the server and t
 
 from __future__ import annotations
 
+import contextlib
 import os
 from pathlib import Path
 
@@ -110,3 +111,32 @@ def create_app(model, workdir: str | os.PathLike, max_age_hours: float = 12.0) -
         return FileResponse(path, media_type=MEDIA.get(kind, "application/octet-stream"), filename=path.name)
 
     return app
+
+
+@contextlib.contextmanager
+def background_server(app: FastAPI, host: str = "127.0.0.1", port: int | None = None):
+    """Run ``app`` under uvicorn in a thread of this process (tests, benchmarks); yields its URL.
+    ``port`` None: a free one."""
+    import socket
+    import threading
+    import time
+
+    import uvicorn
+
+    if port is None:
+        with socket.socket() as s:
+            s.bind((host, 0))
+            port = s.getsockname()[1]
+    server = uvicorn.Server(uvicorn.Config(app, host=host, port=port, log_level="warning"))
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + 30
+    while not server.started:
+        if not thread.is_alive() or time.monotonic() > deadline:
+            raise RuntimeError(f"the server did not start on {host}:{port}")
+        time.sleep(0.02)
+    try:
+        yield f"http://{host}:{port}"
+    finally:
+        server.should_exit = True
+        thread.join(10)
