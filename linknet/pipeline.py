@@ -295,13 +295,19 @@ def recognize_image(model: Model | Stages, prepared: PreparedImage, seed: int = 
 # --------------------------------------------------------------------------- corrections
 
 
+#: NSGA-II runs of a re-solve where the exact search's budget runs out (the recognizer runs
+#: ``optimizer.runs``, 5): one keeps a correction's answer near a second on dense candidates.
+RESOLVE_RUNS = 1
+
+
 def resolve(config: Config, cands: Candidates, held=None, seed: int = 0):
     """h3 again after a user's corrections (``linknet serve``): the exact search on the corrected
     candidates with ``held`` (a :class:`~linknet.structure.exact.Held`) honoured by every answer,
-    whatever engine ``config`` names (NSGA-II cannot hold corrections)."""
+    whatever engine ``config`` names; where its budget runs out, :data:`RESOLVE_RUNS` NSGA-II
+    runs, of whose answers those that honour ``held`` are kept."""
     from linknet.structure.exact import exact_optimize
 
-    return exact_optimize(cands, config.optimizer, seed=seed, held=held)
+    return exact_optimize(cands, replace(config.optimizer, runs=RESOLVE_RUNS), seed=seed, held=held)
 
 
 def score_joint_pairs(model: Model, prepared: PreparedImage, joints: np.ndarray, confidence: np.ndarray,
