@@ -236,3 +236,10 @@ def test_the_page_is_served_with_nothing_from_the_network(client):
         r = client.get(f"/static/{name}")
         assert r.status_code == 200
         assert "http://" not in r.text.replace("http://www.w3.org/2000/svg", "") and "https://" not in r.text
+
+
+def test_the_serve_command_parses_and_binds_this_machine_by_default():
+    from linknet.interface.cli import build_parser
+
+    args = build_parser().parse_args(["serve", "--port", "8123"])
+    assert args.func.__name__ == "_cmd_serve" and args.host == "127.0.0.1" and args.port == 8123

@@ -176,13 +176,13 @@
   svg.addEventListener("pointermove", (evt) => {
     if (!drag || drag.joint === null || (mode !== "move" && mode !== "connect")) return;
     const pt = point(evt), j = joint(drag.joint), line = $("rubber");
-    line.hidden = false;
+    line.style.display = "";
     for (const [k, v] of Object.entries({ x1: j.x, y1: j.y, x2: pt.x, y2: pt.y })) line.setAttribute(k, v);
   });
   svg.addEventListener("pointerup", (evt) => {
     if (!drag) return;
     const d = drag; drag = null;
-    $("rubber").hidden = true;
+    $("rubber").style.display = "none";
     const pt = point(evt);
     const moved = Math.hypot(pt.x - d.x0, pt.y - d.y0) > 2;
     if (mode === "add") {
