@@ -300,14 +300,16 @@ def recognize_image(model: Model | Stages, prepared: PreparedImage, seed: int = 
 RESOLVE_RUNS = 1
 
 
-def resolve(config: Config, cands: Candidates, held=None, seed: int = 0):
+def resolve(config: Config, cands: Candidates, held=None, seed: int = 0, near=None):
     """h3 again after a user's corrections (``linknet serve``): the exact search on the corrected
     candidates with ``held`` (a :class:`~linknet.structure.exact.Held`) honoured by every answer,
-    whatever engine ``config`` names; where its budget runs out, :data:`RESOLVE_RUNS` NSGA-II
-    runs, of whose answers those that honour ``held`` are kept."""
+    whatever engine ``config`` names. Where its budget runs out, the exact search restricted to
+    the joints ``near`` (those of the answers being corrected) and the held ones adds its answers;
+    where neither finds a valid mechanism, :data:`RESOLVE_RUNS` NSGA-II runs answer, of whose
+    answers those that honour ``held`` are kept."""
     from linknet.structure.exact import exact_optimize
 
-    return exact_optimize(cands, replace(config.optimizer, runs=RESOLVE_RUNS), seed=seed, held=held)
+    return exact_optimize(cands, replace(config.optimizer, runs=RESOLVE_RUNS), seed=seed, held=held, near=near)
 
 
 def score_joint_pairs(model: Model, prepared: PreparedImage, joints: np.ndarray, confidence: np.ndarray,

@@ -222,3 +222,17 @@ def test_a_spent_budget_keeps_only_nsga2_answers_that_honour_the_corrections(mon
     res = exact_optimize(c, small, seed=4, held=Held(edges=frozenset({edge})))
     assert res.extra["fallback"] == "fast" and res.solutions
     assert all(edge in candidate_edges(s) for s in res.solutions)
+
+
+def test_a_spent_budget_searches_near_the_answers_being_corrected(monkeypatch):
+    # the full search runs out before it is done; restricted to the joints of the answers a user
+    # corrects (here the true ones) the exact search finds the truth, which ranks first
+    from linknet.structure import exact
+
+    c, truth = calibrated(watt_six_bar(), np.random.default_rng(0), false_joints=3)
+    monkeypatch.setattr(exact, "MAX_NODES", 2500)
+    near = {v for e in truth for v in e}
+    res = exact_optimize(c, EXACT, held=Held(), near=near)
+    assert res.extra["exhausted"] and res.extra["near"] >= 1 and "fallback" not in res.extra
+    assert candidate_edges(res.solutions[0]) == truth
+    assert res.extra["log_posterior"] == sorted(res.extra["log_posterior"], reverse=True)

@@ -441,7 +441,7 @@ def _pair(a: int, b: int) -> tuple[int, int]:
 
 
 def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int = 0,
-                   held: Held | None = None) -> OptimizationResult:
+                   held: Held | None = None, near=None) -> OptimizationResult:
     """h3 by the exact engine: the ``config.k_best`` most probable mechanisms, best first.
 
     Deterministic (``seed`` is recorded only, or seeds the fallback); one :class:`RunResult` holds
@@ -459,6 +459,12 @@ def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int 
     hold them inside its search, so where it answers only its answers that take every held joint
     and edge are kept, their pivots corrected by the held marks; where nothing is left, the one
     answer is the evidence with the held edges added and the held pivots marked, infeasible.
+
+    ``near``: candidate joints (those of the answers a user is correcting). Where the budgets run
+    out, the search is also run, exactly, on the candidates restricted to these and the held
+    joints, and the answers of both are merged by log posterior (one formula: only the used
+    candidates count, so the scores compare); only where neither finds a valid mechanism does
+    NSGA-II answer. ``extra["near"]`` counts the answers that came from the restricted search.
     """
     t0 = time.perf_counter()
     held = held or Held()
@@ -469,10 +475,17 @@ def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int 
                              config.max_body_joints, config.constraints, max_nodes=MAX_NODES,
                              max_work=MAX_WORK, held=held)
         problem = StructureProblem(candidates, config.constraints, config.min_joint_distance)
-        for hyp in search.solve(config.k_best):
-            solutions.append(hypothesis_solution(problem, hyp))
-            extra["log_posterior"].append(hyp.log_posterior)
+        scored = [(hyp.log_posterior, hypothesis_solution(problem, hyp)) for hyp in search.solve(config.k_best)]
         extra.update(nodes=search.nodes, exhausted=search.exhausted)
+        if search.exhausted and near is not None:
+            local = _near_search(candidates, config, held, near)
+            seen = {candidate_edges(sol) for _, sol in scored}
+            fresh = [(lp, sol) for lp, sol in local if candidate_edges(sol) not in seen]
+            scored = sorted(scored + fresh, key=lambda t: -t[0])[:config.k_best]
+            extra["near"] = sum(any(sol is f for _, f in fresh) for _, sol in scored)
+        for lp, sol in scored:
+            solutions.append(sol)
+            extra["log_posterior"].append(lp)
         if not solutions and search.exhausted:
             # the budget ran out before any valid mechanism: the paper's search takes over
             fallback = optimize(candidates, replace(config, engine=FALLBACK_ENGINE), seed)
@@ -484,6 +497,27 @@ def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int 
     run = RunResult(int(seed), tuple(solutions), seconds, len(solutions), len(solutions))
     return OptimizationResult(tuple(solutions), (run,), int(seed), config.constraints, "exact",
                               "log_posterior", extra)
+
+
+def _near_search(candidates: Candidates, config, held: Held, near) -> list[tuple[float, Solution]]:
+    """The exact search on the candidates restricted to the joints ``near`` and the held ones:
+    ``(log posterior, solution in the full candidates' indices)``, best first."""
+    keep = sorted({int(j) for j in near} | set(held.joints) | set(held.ground) | {v for e in held.edges for v in e})
+    index = {c: k for k, c in enumerate(keep)}
+    sub = candidates.subset(keep)
+    if sub.num_joints < 2 or not len(sub.edges):
+        return []
+    local = Held(frozenset(index[j] for j in held.joints), frozenset((index[i], index[j]) for i, j in held.edges),
+                 frozenset(index[j] for j in held.ground), frozenset(index[j] for j in held.not_ground if j in index))
+    search = ExactSearch(sub, config.body_prior, config.frame_prior, config.dof, config.max_body_joints,
+                         config.constraints, max_nodes=MAX_NODES, max_work=MAX_WORK, held=local)
+    problem = StructureProblem(candidates, config.constraints, config.min_joint_distance)
+    out = []
+    for hyp in search.solve(config.k_best):
+        edges = {(keep[i], keep[j]) for i, j in (sub.edges[e] for e in np.flatnonzero(hyp.edge_present))}
+        present = np.array([tuple(e) in edges for e in candidates.edges.tolist()], bool)
+        out.append((hyp.log_posterior, edge_solution(problem, present, tuple(keep[g] for g in hyp.ground), True)))
+    return out
 
 
 def held_solution(solution: Solution, held: Held) -> Solution | None:

@@ -408,9 +408,11 @@ class Session:
         from linknet.pipeline import resolve
 
         cands, alive, held = self.candidates()
+        index = {k: n for n, k in enumerate(alive)}
+        near = {index[k] for s in self.state["solutions"] for k in s["candidate_joints"] if k in index}
         t0 = time.perf_counter()
         if cands.num_joints >= 2 and len(cands.edges):
-            result = resolve(self.model.config, cands, held, seed=self.state["seed"])
+            result = resolve(self.model.config, cands, held, seed=self.state["seed"], near=near)
             solutions = list(result.solutions[:TOP])
         else:
             solutions = []
