@@ -243,3 +243,26 @@ def test_the_serve_command_parses_and_binds_this_machine_by_default():
 
     args = build_parser().parse_args(["serve", "--port", "8123"])
     assert args.func.__name__ == "_cmd_serve" and args.host == "127.0.0.1" and args.port == 8123
+
+
+def _recognition(joints, edges, ground) -> bytes:
+    from linknet.candidates import Candidates, Solution, recognition_json
+    from linknet.mechanics.linkage import Linkage
+
+    n = len(joints)
+    cands = Candidates(joints, np.ones(n), edges, np.ones(len(edges)))
+    sol = Solution(Linkage(joints, edges, ground), tuple(range(n)), True)
+    return json.dumps(recognition_json("drawn.png", 800, 600, cands, [sol])).encode()
+
+
+def test_dof_0_or_2_is_said_plainly_not_animated(client):
+    five_bar = _recognition([[100, 400], [150, 250], [350, 200], [550, 250], [600, 400]],
+                            [(0, 1), (1, 2), (2, 3), (3, 4)], [0, 4])
+    v = upload(client, ("five_bar.json", five_bar))
+    m = client.get(f"/api/sessions/{v['id']}/motion").json()
+    assert not m["moving"] and m["dof"] == 2 and "2 degrees of freedom" in m["message"] and "frames" not in m
+    r = client.get(f"/api/sessions/{v['id']}/export/gif")
+    assert r.status_code == 400 and "degrees of freedom" in r.json()["error"]
+    truss = _recognition([[100, 400], [300, 100], [500, 400]], [(0, 1), (0, 2), (1, 2)], [0, 2])
+    m = client.get(f"/api/sessions/{upload(client, ('truss.json', truss))['id']}/motion").json()
+    assert not m["moving"] and "0 degrees of freedom" in m["message"]

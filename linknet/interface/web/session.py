@@ -141,7 +141,7 @@ class Session:
             atomic_write_bytes(path, data)
             _check_pixels(data, name)
             prepared = _prepare(prepare_image, path, name)
-            state.update(name=Path(name).stem, image_file=path.name, width=prepared.width,
+            state.update(name=_stem(name), image_file=path.name, width=prepared.width,
                          height=prepared.height, image_sha=_sha(data))
             save_image(folder / "view.png", _view(prepared.rgb))
         if recognition is not None:
@@ -159,7 +159,7 @@ class Session:
                 raise LinknetError(f"is for a {width} x {height} image, the image is "
                                    f"{prepared.width} x {prepared.height}", name)
             if prepared is None:
-                state.update(name=Path(name).stem, width=width, height=height)
+                state.update(name=_stem(name), width=width, height=height)
             _set_candidates(state, cands)
             state["solutions"] = [_session_solution(s, rank, cands) for rank, s in enumerate(solutions[:TOP], 1)]
         else:
@@ -534,6 +534,11 @@ class Session:
 
 
 # ---------------------------------------------------------------------- helpers
+
+
+def _stem(name: str) -> str:
+    """The upload's name as the stem of the exports: letters, digits, ``._-`` only."""
+    return re.sub(r"[^\w.-]", "_", Path(name).stem).strip(".")[:80] or "linkage"
 
 
 def _json(name: str, data: bytes):
