@@ -1,4 +1,4 @@
-"""The ``linknet`` command: generate, show, import-labelme, recognize, animate, export, serve.
+"""The ``linknet`` command: generate, show, import-labelme, recognize, animate, export.
 
 A thin layer over the library: it parses arguments, calls library functions and prints. A user's
 mistake (a :class:`~linknet.errors.LinknetError`) is printed as one line on stderr with exit
