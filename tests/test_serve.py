@@ -266,3 +266,14 @@ def test_dof_0_or_2_is_said_plainly_not_animated(client):
     truss = _recognition([[100, 400], [300, 100], [500, 400]], [(0, 1), (0, 2), (1, 2)], [0, 2])
     m = client.get(f"/api/sessions/{upload(client, ('truss.json', truss))['id']}/motion").json()
     assert not m["moving"] and "0 degrees of freedom" in m["message"]
+
+
+def test_without_the_web_extra_serve_says_so_in_one_line(monkeypatch, capsys):
+    import sys
+
+    from linknet.interface.cli import main
+
+    monkeypatch.setitem(sys.modules, "uvicorn", None)  # import uvicorn now raises ImportError
+    assert main(["serve", "--port", "8124"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("linknet: error: linknet serve needs the web extra") and "\n" not in err
