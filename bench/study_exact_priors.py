@@ -59,6 +59,9 @@ def main(argv=None) -> int:
     p.add_argument("split", choices=["textbook", "sketch"])
     p.add_argument("--count", type=int, default=40)
     p.add_argument("--checkpoint", default=None)
+    p.add_argument("--body-priors", type=float, nargs="+", default=BODY_PRIORS, help="the grid's body priors")
+    p.add_argument("--frame-priors", type=float, nargs="+", default=FRAME_PRIORS, help="the grid's frame priors")
+    p.add_argument("--no-reference", action="store_true", help="leave NSGA-II's reference row out")
     args = p.parse_args(argv)
     model = load_model(args.checkpoint) if args.checkpoint else load_default_model(args.split)
     items = []
@@ -71,7 +74,8 @@ def main(argv=None) -> int:
             cands = candidates_to_input(candidates(model, prep.grey), prep)
             items.append((cands, scoring_truth(label), match_radius(label.width, label.height)))
     rows = []
-    settings = [(None, None)] + [(b, f) for f in FRAME_PRIORS for b in BODY_PRIORS]
+    settings = [] if args.no_reference else [(None, None)]
+    settings += [(b, f) for f in args.frame_priors for b in args.body_priors]
     for body_prior, frame_prior in settings:
         if body_prior is None:  # the reference: NSGA-II (fast, five runs) and its default ordering
             config = replace(model.config.optimizer, engine="fast")
