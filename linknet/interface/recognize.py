@@ -340,6 +340,8 @@ def recognize_files(model, paths, out_dir: str | os.PathLike, settings: BatchSet
         else:
             jobs.append((path, name, key))
 
+    # each image to redo is read a second time here, as its job is sent (from the page cache):
+    # holding the bytes from the check above would put the whole batch in memory
     def items():
         for path, _, _ in jobs:
             try:
