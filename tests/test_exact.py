@@ -155,6 +155,21 @@ def test_a_spent_budget_hands_over_to_nsga2(monkeypatch):
     assert [candidate_edges(s) for s in res.solutions] == [candidate_edges(s) for s in nsga.solutions]
 
 
+def test_a_spent_budget_searches_the_most_probable_joints_first(monkeypatch):
+    # five doubtful false joints make the full search spend its budget before any mechanism;
+    # on the eight most probable joints alone (the seven true ones and one false) it finds the
+    # truth, without NSGA-II
+    from linknet.structure import exact
+
+    c, truth = calibrated(watt_six_bar(), np.random.default_rng(0), false_joints=5, false_p=0.45)
+    monkeypatch.setattr(exact, "MAX_NODES", 300)
+    res = exact_optimize(c, EXACT)
+    assert res.extra["exhausted"] and res.extra["fallback"] == "strongest 8"
+    assert candidate_edges(res.solutions[0]) == truth
+    assert res.extra["log_posterior"] == sorted(res.extra["log_posterior"], reverse=True)
+    assert len(res.extra["log_posterior"]) == len(res.solutions)
+
+
 def _random_held(search: ExactSearch, rng) -> Held:
     """Corrections of a user: a joint or two kept, an edge kept, a pivot marked, one unmarked."""
     n, edges = search.n, [tuple(int(v) for v in e) for e in search.candidates.edges.tolist()]
@@ -230,7 +245,7 @@ def test_a_spent_budget_searches_near_the_answers_being_corrected(monkeypatch):
     from linknet.structure import exact
 
     c, truth = calibrated(watt_six_bar(), np.random.default_rng(0), false_joints=3)
-    monkeypatch.setattr(exact, "MAX_NODES", 2500)
+    monkeypatch.setattr(exact, "MAX_NODES", 1000)
     near = {v for e in truth for v in e}
     res = exact_optimize(c, EXACT, held=Held(), near=near)
     assert res.extra["exhausted"] and res.extra["near"] >= 1 and "fallback" not in res.extra

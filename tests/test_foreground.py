@@ -3,8 +3,16 @@
 import numpy as np
 import pytest
 from PIL import Image, ImageDraw
+from scipy import ndimage
+from skimage.morphology import disk
 
-from linknet.vision.foreground import filter_by_mask, foreground_mask, saturate_grey_levels, sobel_edges
+from linknet.vision.foreground import (
+    dilate_by_disk,
+    filter_by_mask,
+    foreground_mask,
+    saturate_grey_levels,
+    sobel_edges,
+)
 
 
 def figure(width=400, height=300, text=True, joints=((150, 120), (250, 110), (270, 190), (140, 200)),
@@ -118,3 +126,12 @@ def test_rule_lines_are_the_long_rows_and_columns_only():
     assert rules[155:166, 300:390].any(axis=0).all() and rules[220:290, 195:206].any(axis=1).all()
     on_axes = (np.abs(rows - 160) <= 3) | (np.abs(cols - 200) <= 3)
     assert on_axes.all()  # the bars, which cross the axes, keep their edges; so do the ticks
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_disk_dilation_is_scipys_to_the_pixel(seed):
+    rng = np.random.default_rng(seed)
+    mask = rng.random((int(rng.integers(5, 300)), int(rng.integers(5, 300)))) > rng.uniform(0.6, 0.999)
+    mask[0, -1] = mask[-1, 0] = True  # ink on the border
+    for radius in (1, 2, 5, 7, 12):
+        assert np.array_equal(dilate_by_disk(mask, radius), ndimage.binary_dilation(mask, structure=disk(radius)))

@@ -86,10 +86,12 @@ if TYPE_CHECKING:
 
 # scores within this many nats are equal
 TIE = 1e-9
-# the search's budgets (each about 1-2 s on this project's machine); see exact_optimize
+# the search's budget of nodes; see exact_optimize
 MAX_NODES = 60_000
-MAX_WORK = 1_500_000
-# the search that answers when the budgets run out first
+# where the budget runs out before any valid mechanism, the search runs again on this many of
+# the most probable joints, then this many (chosen on new images of the training families:
+# docs/studies.md, 2026-12-21 "the exact search in a second"), and last the paper's NSGA-II
+STRONGEST = (8, 6)
 FALLBACK_ENGINE = "fast"
 # the NSGA-II ordering's clip of normalised confidences, for candidates without probabilities
 UNCALIBRATED_CLIP = 0.02
@@ -149,10 +151,9 @@ class ExactSearch:
         dof: the mechanism's degrees of freedom.
         max_body_joints: the largest plate considered (a clique of that many joints).
         constraints: "graph" checks Appendix A's constraints on each answer; "naive" does not.
-        max_nodes, max_work: budgets of search nodes and of bodies read by the bound (the cost
-            of a node grows with the bodies left); a search that spends either returns the best
-            found so far and says so (``exhausted``). Both are counts, so a result never depends
-            on the machine's speed.
+        max_nodes: the budget of search nodes; a search that spends it returns the best found
+            so far and says so (``exhausted``). A count, so a result never depends on the
+            machine's speed.
         max_ground: the most ground pivots a mechanism may have.
         held: corrections every answer must honour (:class:`Held`), or None.
     """
@@ -160,7 +161,7 @@ class ExactSearch:
     def __init__(self, candidates: Candidates, body_prior: float = 1.5, frame_prior: float = 0.0,
                  dof: int = 1, max_body_joints: int = 4, constraints: str = "graph",
                  max_bodies: int = 1000, max_nodes: int = 400_000, max_ground: int = 4,
-                 max_work: int = 10**9, held: Held | None = None):
+                 held: Held | None = None):
         self.candidates = candidates
         n, e = candidates.num_joints, candidates.edges
         self.n, self.m = n, len(e)
@@ -177,7 +178,7 @@ class ExactSearch:
         self.joint_odds, self.edge_odds = candidate_log_odds(candidates)
         self.body_prior, self.frame_prior, self.dof = float(body_prior), float(frame_prior), int(dof)
         self.constraints = constraints
-        self.max_nodes, self.max_work, self.work = int(max_nodes), int(max_work), 0
+        self.max_nodes = int(max_nodes)
         self.max_ground = int(max_ground)
         self.exhausted = False
         self.nodes = 0
@@ -210,22 +211,36 @@ class ExactSearch:
                         continue
                     triangles[b].append((1 << self.edge_index[_pair(i, w)]) | (1 << self.edge_index[_pair(j, w)]))
         self.triangles = triangles
-        # The bound (see _bound): a body's gain (evidence above its prior) and cost (below it); a
-        # joint's odds less the cheapest share of a body's cost it must bear to be used at all
+        # The bound (see _bound): a body's gain (evidence above its prior) split over its edges
+        # (a body of E edges owes prior / E of each), and its cost (below the prior) split over
+        # its joints; edge_value[b][e] is the most edge e can bring through a body from b on
         values = [float(evidence[i]) - self.body_prior for i in order]
-        self.gain = [max(0.0, v) for v in values]
+        self.edge_value = [[0.0] * self.m for _ in range(len(self.bodies) + 1)]
+        for b in range(len(self.bodies) - 1, -1, -1):
+            row = self.edge_value[b]
+            row[:] = self.edge_value[b + 1]
+            if values[b] > 0:
+                owed = self.body_prior / len(self.body_edges[b])
+                for e in self.body_edges[b]:
+                    row[e] = max(row[e], float(self.edge_odds[e]) - owed)
+        self.edge_total = [sum(row) for row in self.edge_value]
         shares = [[] for _ in range(n)]
         for v, body in zip(values, self.bodies):
             for j in body:
                 shares[j].append(max(0.0, -v) / len(body))
         two = [sorted(sh)[:2] + [np.inf] * (2 - min(len(sh), 2)) for sh in shares]
         self.joint_mask = [sum(1 << j for j in body) for body in self.bodies]
+        # the joints of the bodies from b on
+        self.joints_from = [0] * (len(self.bodies) + 1)
+        for b in range(len(self.bodies) - 1, -1, -1):
+            self.joints_from[b] = self.joints_from[b + 1] | self.joint_mask[b]
         # a joint on two bodies bears two shares; a ground pivot may bear one (at most max_ground)
         self.positive_odds = [max(0.0, float(w) - a - b) if np.isfinite(b) else 0.0
                               for w, (a, b) in zip(self.joint_odds, two)]
         self.ground_odds = [max(0.0, float(w) - a) - t if np.isfinite(a) else 0.0
                             for w, (a, _), t in zip(self.joint_odds, two, self.positive_odds)]
         self.frame_relief = max(0.0, self.body_prior - self.frame_prior)
+        self.joint_odds_array = self.joint_odds
         self.joint_odds = [float(v) for v in self.joint_odds]
         self._hold(held or Held())
 
@@ -282,7 +297,7 @@ class ExactSearch:
             self._found = {h_key: h for h_key, h in self._found.items() if h.log_posterior > self._kth}
             self._floor = self._kth
             self._touch = [0] * self.n
-            self._dfs(0, 0, 0.0, [0] * self.n, 0, None, [])
+            self._dfs(0, 0, 0, 0.0, [0] * self.n, 0, None, [])
             if len(self._found) >= k or self._floor < top - worst or self.exhausted:
                 break
             step *= 2
@@ -292,19 +307,23 @@ class ExactSearch:
         """The most the bodies from ``b`` on can add to a branch that took the ``used`` edges,
         the ``touched`` joints and (``has_frame``) a frame.
 
-        Their score is ``sum_new_joints w_j + sum_new_bodies (e_b - prior)``; each body's cost
-        ``max(0, prior - e_b)`` split evenly over its joints, and every new joint on at least one
-        new body, it is at most the positive gains of the bodies sharing no edge with ``used``,
-        plus, for each joint they could bring, ``max(0, w_j - its two cheapest shares)`` (a pin
-        joins two bodies), plus for at most ``max_ground`` of them what bearing one share only
-        would add (a ground pivot may sit on one body), plus once the difference of the body and
-        frame priors while no frame is taken."""
-        total, joints = (0.0 if has_frame else self.frame_relief), 0
-        for gain, mask, jm in zip(self.gain[b:], self.mask[b:], self.joint_mask[b:]):
-            if not used & mask:
-                total += gain
-                joints |= jm
-        joints &= ~touched
+        Their score is ``sum_new_joints w_j + sum_new_bodies (e_b - prior)``. Split each body's
+        ``e_b - prior`` into its gain ``max(0, e_b - prior)`` and its cost ``max(0, prior - e_b)``.
+        The bodies share no edge, so their gains are at most the sum, over the edges not in
+        ``used``, of the most each can bring through one body from ``b`` on (``edge_value``: a
+        body's gain shared evenly by its edges). Their costs, shared evenly by their joints, and
+        every new joint on at least two new bodies (a pin joins two), each new joint from the
+        bodies from ``b`` on brings at most ``max(0, w_j - its two cheapest shares)``, and at
+        most ``max_ground`` of them (ground pivots, which may sit on one body) what bearing one
+        share only would add. Once more, while no frame is taken, the difference of the body
+        and frame priors."""
+        total = self.edge_total[b] + (0.0 if has_frame else self.frame_relief)
+        row = self.edge_value[b]
+        while used:
+            low = used & -used
+            total -= row[low.bit_length() - 1]
+            used ^= low
+        joints = self.joints_from[b] & ~touched
         relief = []
         while joints:
             low = joints & -joints
@@ -317,35 +336,35 @@ class ExactSearch:
             total += sum(sorted(relief)[-self.max_ground:])
         return total
 
-    def _dfs(self, b: int, used: int, score: float, counts: list, moving: int, frame, chosen) -> None:
+    def _dfs(self, b: int, used: int, touched: int, score: float, counts: list, moving: int, frame,
+             chosen) -> None:
+        """Decide body ``b`` (in as a moving body, in as the frame, or out) of a branch that took
+        the ``used`` edges and the ``touched`` joints (those of its bodies, the frame's included)."""
         self.nodes += 1
-        self.work += len(self.bodies) - b  # what the bound below reads
-        if self.nodes > self.max_nodes or self.work > self.max_work:
+        if self.nodes > self.max_nodes:
             self.exhausted = True
             return
         if b == len(self.bodies):
             self._leaf(used, score, counts, moving, frame, chosen)
             return
-        if score + self._bound(b, used, self._touched(counts, frame), frame is not None) <= self._kth:
+        if score + self._bound(b, used, touched, frame is not None) <= self._kth:
             return
         body, mask = self.bodies[b], self.mask[b]
         if not (used & mask) and not any(used & t == t for t in self.triangles[b]):
-            new = sum(self.joint_odds[j] for j in body if counts[j] == 0 and not (frame is not None and j in frame))
+            gain = self.evidence[b] + sum(self.joint_odds[j] for j in body if not (touched >> j) & 1)
+            inside = touched | self.joint_mask[b]
             for j in body:
                 counts[j] += 1
             chosen.append(b)
-            self._next(b, used | mask, score + self.evidence[b] - self.body_prior + new, counts,
-                       moving + 1, frame, chosen)
+            self._next(b, used | mask, inside, score + gain - self.body_prior, counts, moving + 1, frame, chosen)
             for j in body:
                 counts[j] -= 1
             if frame is None:
-                new_f = sum(self.joint_odds[j] for j in body if counts[j] == 0)
-                self._next(b, used | mask, score + self.evidence[b] - self.frame_prior + new_f, counts,
-                           moving, body, chosen)
+                self._next(b, used | mask, inside, score + gain - self.frame_prior, counts, moving, body, chosen)
             chosen.pop()
-        self._next(b, used, score, counts, moving, frame, chosen)
+        self._next(b, used, touched, score, counts, moving, frame, chosen)
 
-    def _next(self, b: int, used, score, counts, moving, frame, chosen) -> None:
+    def _next(self, b: int, used, touched, score, counts, moving, frame, chosen) -> None:
         """Close the joints whose last body was ``b``, then go on to body ``b + 1``.
 
         A closed frame joint must carry a moving body. A closed joint on exactly one moving body
@@ -364,7 +383,7 @@ class ExactSearch:
             if counts[j] == 0 and j in self.held_joints:
                 return  # a held joint left unused (a frame joint is also on a moving body)
         touch = self._touch
-        touched = []
+        marks = []
         ok = True
         for j in self.closes[b]:
             if counts[j] != 1:
@@ -374,16 +393,12 @@ class ExactSearch:
                 if body is not frame and j in body:
                     for k in body:
                         touch[k] += 1
-                        touched.append(k)
+                        marks.append(k)
                         ok &= touch[k] < 2
         if ok:
-            self._dfs(b + 1, used, score, counts, moving, frame, chosen)
-        for k in touched:
+            self._dfs(b + 1, used, touched, score, counts, moving, frame, chosen)
+        for k in marks:
             touch[k] -= 1
-
-    def _touched(self, counts: list, frame) -> int:
-        mask = sum(1 << j for j, c in enumerate(counts) if c)
-        return mask | (sum(1 << j for j in frame) if frame else 0)
 
     def _leaf(self, used: int, score: float, counts: list, moving: int, frame, chosen) -> None:
         old = self._found.get(used)
@@ -445,10 +460,11 @@ def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int 
     """h3 by the exact engine: the ``config.k_best`` most probable mechanisms, best first.
 
     Deterministic (``seed`` is recorded only, or seeds the fallback); one :class:`RunResult` holds
-    the answers. Where the budgets :data:`MAX_NODES`, :data:`MAX_WORK` run out before any valid
-    mechanism is found (dense candidate graphs of many confident false joints), NSGA-II
-    (:data:`FALLBACK_ENGINE`, five runs, its default ordering) gives the answers instead and
-    ``extra["fallback"]`` says so. Where no hypothesis meets the constraints at all, the one
+    the answers. Where the budget :data:`MAX_NODES` runs out before any valid mechanism is
+    found (dense candidate graphs of many confident false joints), the search runs again on the
+    8, then the 6 most probable candidate joints alone (:data:`STRONGEST`), and where neither
+    finds one NSGA-II (:data:`FALLBACK_ENGINE`, five runs, its default ordering) gives the
+    answers; ``extra["fallback"]`` says which ("strongest 8", "strongest 6", "fast"). Where no hypothesis meets the constraints at all, the one
     answer is the evidence alone, marked infeasible: every candidate edge more likely true
     than not (the single most likely one where none is), pivots by the frame-body rule, so the
     user starts from what the detectors saw. ``extra`` records each answer's log posterior, the
@@ -463,8 +479,8 @@ def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int 
     ``near``: candidate joints (those of the answers a user is correcting). Where the budgets run
     out, the search is also run, exactly, on the candidates restricted to these and the held
     joints, and the answers of both are merged by log posterior (one formula: only the used
-    candidates count, so the scores compare); only where neither finds a valid mechanism does
-    NSGA-II answer. ``extra["near"]`` counts the answers that came from the restricted search.
+    candidates count, so the scores compare); only where neither finds a valid mechanism do the
+    fallbacks above answer. ``extra["near"]`` counts the answers that came from the restricted search.
     """
     t0 = time.perf_counter()
     held = held or Held()
@@ -473,7 +489,7 @@ def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int 
     if candidates.num_joints >= 2 and len(candidates.edges):
         search = ExactSearch(candidates, config.body_prior, config.frame_prior, config.dof,
                              config.max_body_joints, config.constraints, max_nodes=MAX_NODES,
-                             max_work=MAX_WORK, held=held)
+                             held=held)
         problem = StructureProblem(candidates, config.constraints, config.min_joint_distance)
         scored = [(hyp.log_posterior, hypothesis_solution(problem, hyp)) for hyp in search.solve(config.k_best)]
         extra.update(nodes=search.nodes, exhausted=search.exhausted)
@@ -486,8 +502,17 @@ def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int 
         for lp, sol in scored:
             solutions.append(sol)
             extra["log_posterior"].append(lp)
+        for size in STRONGEST if not solutions and search.exhausted else ():
+            # the budget ran out before any valid mechanism: the search on the most probable
+            # joints alone, then (where that finds none either) the paper's search
+            order = np.argsort(-search.joint_odds_array, kind="stable")
+            scored = _near_search(candidates, config, held, order[:size])
+            if scored:
+                solutions = [sol for _, sol in scored]
+                extra["log_posterior"] = [lp for lp, _ in scored]
+                extra["fallback"] = f"strongest {size}"
+                break
         if not solutions and search.exhausted:
-            # the budget ran out before any valid mechanism: the paper's search takes over
             fallback = optimize(candidates, replace(config, engine=FALLBACK_ENGINE), seed)
             solutions = [h for h in (held_solution(s, held) for s in fallback.solutions) if h is not None]
             extra["fallback"] = FALLBACK_ENGINE
@@ -510,7 +535,7 @@ def _near_search(candidates: Candidates, config, held: Held, near) -> list[tuple
     local = Held(frozenset(index[j] for j in held.joints), frozenset((index[i], index[j]) for i, j in held.edges),
                  frozenset(index[j] for j in held.ground), frozenset(index[j] for j in held.not_ground if j in index))
     search = ExactSearch(sub, config.body_prior, config.frame_prior, config.dof, config.max_body_joints,
-                         config.constraints, max_nodes=MAX_NODES, max_work=MAX_WORK, held=local)
+                         config.constraints, max_nodes=MAX_NODES, held=local)
     problem = StructureProblem(candidates, config.constraints, config.min_joint_distance)
     out = []
     for hyp in search.solve(config.k_best):

@@ -27,7 +27,7 @@ import math
 import numpy as np
 from scipy import ndimage
 from skimage.filters import sobel
-from skimage.morphology import disk, remove_small_holes
+from skimage.morphology import remove_small_holes
 
 REFERENCE_DIAGONAL = 1000.0  # 800 x 600, the size the paper's dilation radius is given for
 
@@ -76,12 +76,15 @@ def rule_lines(edges: np.ndarray, length: float = 0.5, run: float = 0.1) -> np.n
         (H, W) bool -> (H, W) bool
     """
     rules = np.zeros_like(edges)
+    ink = np.asarray(edges, dtype=bool).view(np.uint8)
     for axis in (1, 0):
         size = edges.shape[axis]
         line = np.zeros((3, 3), dtype=bool)
         line[(1, slice(None)) if axis == 1 else (slice(None), 1)] = True
-        bridged = ndimage.binary_closing(edges, structure=line[1:2] if axis == 1 else line[:, 1:2],
-                                         iterations=2)
+        # a closing by a 5 px run along the axis (scipy's binary_closing by a 3 px one, twice,
+        # to the bit, in a third of the time)
+        bridged = ndimage.minimum_filter1d(ndimage.maximum_filter1d(ink, 5, axis=axis, mode="constant"), 5,
+                                           axis=axis, mode="constant").view(bool)
         covered = bridged.sum(axis=axis, keepdims=True) >= length * size
         if not covered.any():
             continue
@@ -90,6 +93,34 @@ def rule_lines(edges: np.ndarray, length: float = 0.5, run: float = 0.1) -> np.n
         long_runs[0] = False
         rules |= long_runs[runs] & edges
     return rules
+
+
+def dilate_by_disk(mask: np.ndarray, radius: int) -> np.ndarray:
+    """``ndimage.binary_dilation(mask, structure=skimage.morphology.disk(radius))``, exactly, in
+    a sixth of the time (13 ms against 83 ms at radius 7 on 800 x 600).
+
+    The disk is the union of its rows, row ``dy`` a run of half-width ``isqrt(r^2 - dy^2)``: the
+    dilation is the union of the mask's 1-D running maxima of those widths, each shifted by its
+    ``dy`` (scipy's ``maximum_filter1d`` is linear in the image whatever the width).
+
+    Shape:
+        (H, W) bool -> (H, W) bool
+    """
+    mask = np.asarray(mask, dtype=bool)
+    height = mask.shape[0]
+    ink = mask.view(np.uint8)
+    out = np.zeros_like(mask)
+    runs: dict[int, np.ndarray] = {}
+    for dy in range(-radius, radius + 1):
+        half = math.isqrt(radius * radius - dy * dy)
+        if half not in runs:
+            runs[half] = ndimage.maximum_filter1d(ink, 2 * half + 1, axis=1, mode="constant").view(bool)
+        row = runs[half]
+        if dy >= 0:
+            out[dy:] |= row[:height - dy]
+        else:
+            out[:height + dy] |= row[-dy:]
+    return out
 
 
 def foreground_mask(grey: np.ndarray, saturate: float = 0.01, dilate: int = 7, fill_holes: bool = False,
@@ -120,7 +151,7 @@ def foreground_mask(grey: np.ndarray, saturate: float = 0.01, dilate: int = 7, f
     if rules > 0:
         edges &= ~rule_lines(edges, rules)
     radius = max(1, int(round(dilate * math.hypot(height, width) / REFERENCE_DIAGONAL)))
-    dilated = ndimage.binary_dilation(edges, structure=disk(radius))
+    dilated = dilate_by_disk(edges, radius)
     regions, count = ndimage.label(dilated)
     if count == 0:
         return np.zeros_like(dilated)
