@@ -16,7 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import minimize
 from scipy.special import expit, log_expit
 
 # probabilities are kept inside [EPS, 1 - EPS] so that a log-odds is always finite
@@ -61,6 +60,9 @@ class Platt:
             value = -np.sum(t * log_expit(u) + (1 - t) * log_expit(-u))
             r = expit(u) - t
             return value, np.array([np.sum(r * z), np.sum(r)])
+
+        # scipy.optimize costs 0.6 s to import and only training fits: kept out of start-up
+        from scipy.optimize import minimize
 
         res = minimize(loss, np.zeros(2), jac=True, method="L-BFGS-B", bounds=[(0.0, None), (None, None)])
         a = float(res.x[0]) / scale

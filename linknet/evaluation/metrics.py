@@ -31,8 +31,6 @@ from dataclasses import dataclass, field
 from typing import Iterable, Literal
 
 import numpy as np
-from scipy.optimize import Bounds, LinearConstraint, milp
-from scipy.sparse import coo_matrix
 
 from linknet.mechanics.linkage import Linkage, normalise_edges
 
@@ -551,6 +549,11 @@ def correction_steps(pred: Linkage, truth: Truth | Linkage, radius: float, ignor
         for i in range(n):
             if inc_p[i]:
                 constraint([(yi(e, f), 1.0) for e in inc_p[i]] + [(xi(i, s), -1.0), (xi(i, u), -1.0)], 0.0)
+    # scipy.optimize costs 0.6 s to import; `linknet recognize` imports this module (the match
+    # fraction) but never scores, so it is imported where it is used
+    from scipy.optimize import Bounds, LinearConstraint, milp
+    from scipy.sparse import coo_matrix
+
     a = coo_matrix((vals, (rows, cols)), shape=(len(ub), nvar)).tocsr()
     integrality = np.zeros(nvar)
     integrality[:nx_] = 1

@@ -10,6 +10,8 @@ of its outputs, or that lies where nothing can be written.
 from __future__ import annotations
 
 import argparse
+import atexit
+import gc
 import sys
 from pathlib import Path
 
@@ -17,6 +19,10 @@ from linknet.errors import LinknetError
 
 # Each command imports what it needs inside its own function: `linknet --help`, `show` and
 # `export` then start in a fraction of a second instead of loading torch, kornia and pymoo.
+
+# At exit the interpreter's last garbage collections walk every object torch, scipy and kornia
+# made: 0.5-1 s of a `linknet recognize` call. Frozen objects are left to the process's end.
+atexit.register(gc.freeze)
 
 
 def _cmd_generate(args) -> int:

@@ -240,6 +240,15 @@ class ExactSearch:
         self.ground_odds = [max(0.0, float(w) - a) - t if np.isfinite(a) else 0.0
                             for w, (a, _), t in zip(self.joint_odds, two, self.positive_odds)]
         self.frame_relief = max(0.0, self.body_prior - self.frame_prior)
+        # the bound's parts kept up to date along a branch (_dfs): what each edge of body b
+        # brings from b on and from b + 1 on, what each joint brings, and the ground reliefs
+        # best first (with, per b, the most any max_ground of those from b on could add)
+        self.edge_steps = [[(e, self.edge_value[b][e], self.edge_value[b][e] - self.edge_value[b + 1][e])
+                            for e in es] for b, es in enumerate(self.body_edges)]
+        self.joints_value = sum(self.positive_odds[j] for j in range(n) if (self.joints_from[0] >> j) & 1)
+        self.reliefs = sorted(((v, j) for j, v in enumerate(self.ground_odds) if v > 0), reverse=True)
+        self.relief_from = [sum(sorted((v for v, j in self.reliefs if (self.joints_from[b] >> j) & 1),
+                                       reverse=True)[:self.max_ground]) for b in range(len(self.bodies) + 1)]
         self.joint_odds_array = self.joint_odds
         self.joint_odds = [float(v) for v in self.joint_odds]
         self._hold(held or Held())
@@ -297,7 +306,7 @@ class ExactSearch:
             self._found = {h_key: h for h_key, h in self._found.items() if h.log_posterior > self._kth}
             self._floor = self._kth
             self._touch = [0] * self.n
-            self._dfs(0, 0, 0, 0.0, [0] * self.n, 0, None, [])
+            self._dfs(0, 0, 0, 0.0, [0] * self.n, 0, None, [], self.edge_total[0], self.joints_value)
             if len(self._found) >= k or self._floor < top - worst or self.exhausted:
                 break
             step *= 2
@@ -337,9 +346,12 @@ class ExactSearch:
         return total
 
     def _dfs(self, b: int, used: int, touched: int, score: float, counts: list, moving: int, frame,
-             chosen) -> None:
+             chosen, edges: float, joints: float) -> None:
         """Decide body ``b`` (in as a moving body, in as the frame, or out) of a branch that took
-        the ``used`` edges and the ``touched`` joints (those of its bodies, the frame's included)."""
+        the ``used`` edges and the ``touched`` joints (those of its bodies, the frame's included).
+
+        ``edges`` and ``joints`` are :meth:`_bound`'s edge and joint sums at this node, kept up
+        to date from node to node in a few steps instead of summed anew."""
         self.nodes += 1
         if self.nodes > self.max_nodes:
             self.exhausted = True
@@ -347,24 +359,48 @@ class ExactSearch:
         if b == len(self.bodies):
             self._leaf(used, score, counts, moving, frame, chosen)
             return
-        if score + self._bound(b, used, touched, frame is not None) <= self._kth:
+        reach = score + edges + joints + (0.0 if frame is not None else self.frame_relief)
+        if reach + self.relief_from[b] <= self._kth or reach + self._relief(b, touched) <= self._kth:
             return
-        body, mask = self.bodies[b], self.mask[b]
+        body = self.bodies[b]
+        closes = self.closes[b]
+        joint_odds, positive = self.joint_odds, self.positive_odds
+        edges_out = edges - sum(step for e, _, step in self.edge_steps[b] if not (used >> e) & 1)
+        joints_out = joints - sum(positive[j] for j in closes if not (touched >> j) & 1)
+        mask = self.mask[b]
         if not (used & mask) and not any(used & t == t for t in self.triangles[b]):
-            gain = self.evidence[b] + sum(self.joint_odds[j] for j in body if not (touched >> j) & 1)
+            fresh = [j for j in body if not (touched >> j) & 1]
+            gain = self.evidence[b] + sum(joint_odds[j] for j in fresh)
+            edges_in = edges - sum(value for _, value, _ in self.edge_steps[b])
+            joints_in = joints - sum(positive[j] for j in fresh)
             inside = touched | self.joint_mask[b]
             for j in body:
                 counts[j] += 1
             chosen.append(b)
-            self._next(b, used | mask, inside, score + gain - self.body_prior, counts, moving + 1, frame, chosen)
+            self._next(b, used | mask, inside, score + gain - self.body_prior, counts, moving + 1, frame, chosen,
+                       edges_in, joints_in)
             for j in body:
                 counts[j] -= 1
             if frame is None:
-                self._next(b, used | mask, inside, score + gain - self.frame_prior, counts, moving, body, chosen)
+                self._next(b, used | mask, inside, score + gain - self.frame_prior, counts, moving, body, chosen,
+                           edges_in, joints_in)
             chosen.pop()
-        self._next(b, used, touched, score, counts, moving, frame, chosen)
+        self._next(b, used, touched, score, counts, moving, frame, chosen, edges_out, joints_out)
 
-    def _next(self, b: int, used, touched, score, counts, moving, frame, chosen) -> None:
+    def _relief(self, b: int, touched: int) -> float:
+        """:meth:`_bound`'s ground reliefs: the largest ``max_ground`` of the joints from ``b`` on
+        that ``touched`` leaves out."""
+        left = self.joints_from[b] & ~touched
+        total, taken = 0.0, 0
+        for value, j in self.reliefs:
+            if (left >> j) & 1:
+                total += value
+                taken += 1
+                if taken == self.max_ground:
+                    break
+        return total
+
+    def _next(self, b: int, used, touched, score, counts, moving, frame, chosen, edges, joints) -> None:
         """Close the joints whose last body was ``b``, then go on to body ``b + 1``.
 
         A closed frame joint must carry a moving body. A closed joint on exactly one moving body
@@ -396,7 +432,7 @@ class ExactSearch:
                         marks.append(k)
                         ok &= touch[k] < 2
         if ok:
-            self._dfs(b + 1, used, touched, score, counts, moving, frame, chosen)
+            self._dfs(b + 1, used, touched, score, counts, moving, frame, chosen, edges, joints)
         for k in marks:
             touch[k] -= 1
 
