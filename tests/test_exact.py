@@ -157,14 +157,14 @@ def test_a_spent_budget_hands_over_to_nsga2(monkeypatch):
 
 def test_a_spent_budget_searches_the_most_probable_joints_first(monkeypatch):
     # five doubtful false joints make the full search spend its budget before any mechanism;
-    # on the eight most probable joints alone (the seven true ones and one false) it finds the
-    # truth, without NSGA-II
+    # on the most probable joints alone (the eight: the seven true ones and one false) it finds
+    # the truth, without NSGA-II
     from linknet.structure import exact
 
     c, truth = calibrated(watt_six_bar(), np.random.default_rng(0), false_joints=5, false_p=0.45)
     monkeypatch.setattr(exact, "MAX_NODES", 300)
     res = exact_optimize(c, EXACT)
-    assert res.extra["exhausted"] and res.extra["fallback"] == "strongest 8"
+    assert res.extra["exhausted"] and res.extra["fallback"] == "strongest"
     assert candidate_edges(res.solutions[0]) == truth
     assert res.extra["log_posterior"] == sorted(res.extra["log_posterior"], reverse=True)
     assert len(res.extra["log_posterior"]) == len(res.solutions)

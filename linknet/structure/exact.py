@@ -88,10 +88,10 @@ if TYPE_CHECKING:
 TIE = 1e-9
 # the search's budget of nodes; see exact_optimize
 MAX_NODES = 60_000
-# where the budget runs out before any valid mechanism, the search runs again on this many of
-# the most probable joints, then this many (chosen on new images of the training families:
-# docs/studies.md, 2026-12-21 "the exact search in a second"), and last the paper's NSGA-II
-STRONGEST = (8, 6)
+# where the budget runs out before any valid mechanism, the search runs again on the 6 and on
+# the 8 most probable joints (chosen on new images of the training families: docs/studies.md,
+# 2026-12-21 "the exact search in a second"), and where neither finds one the paper's NSGA-II
+STRONGEST = (6, 8)
 FALLBACK_ENGINE = "fast"
 # the NSGA-II ordering's clip of normalised confidences, for candidates without probabilities
 UNCALIBRATED_CLIP = 0.02
@@ -498,9 +498,10 @@ def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int 
     Deterministic (``seed`` is recorded only, or seeds the fallback); one :class:`RunResult` holds
     the answers. Where the budget :data:`MAX_NODES` runs out before any valid mechanism is
     found (dense candidate graphs of many confident false joints), the search runs again on the
-    8, then the 6 most probable candidate joints alone (:data:`STRONGEST`), and where neither
-    finds one NSGA-II (:data:`FALLBACK_ENGINE`, five runs, its default ordering) gives the
-    answers; ``extra["fallback"]`` says which ("strongest 8", "strongest 6", "fast"). Where no hypothesis meets the constraints at all, the one
+    6 and on the 8 most probable candidate joints alone (:data:`STRONGEST`) and their answers
+    are merged by log posterior; where neither finds one NSGA-II (:data:`FALLBACK_ENGINE`, five
+    runs, its default ordering) gives the answers. ``extra["fallback"]`` says which
+    ("strongest", "fast"). Where no hypothesis meets the constraints at all, the one
     answer is the evidence alone, marked infeasible: every candidate edge more likely true
     than not (the single most likely one where none is), pivots by the frame-body rule, so the
     user starts from what the detectors saw. ``extra`` records each answer's log posterior, the
@@ -538,16 +539,22 @@ def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int 
         for lp, sol in scored:
             solutions.append(sol)
             extra["log_posterior"].append(lp)
-        for size in STRONGEST if not solutions and search.exhausted else ():
-            # the budget ran out before any valid mechanism: the search on the most probable
-            # joints alone, then (where that finds none either) the paper's search
+        if not solutions and search.exhausted:
+            # the budget ran out before any valid mechanism: the searches on the most probable
+            # joints alone, their answers merged by log posterior (each may run out too, and
+            # then its answers are not the best it holds), then the paper's search
             order = np.argsort(-search.joint_odds_array, kind="stable")
-            scored = _near_search(candidates, config, held, order[:size])
+            merged: dict = {}
+            for size in STRONGEST:
+                for lp, sol in _near_search(candidates, config, held, order[:size]):
+                    key = candidate_edges(sol)
+                    if key not in merged or lp > merged[key][0] + TIE:
+                        merged[key] = (lp, sol)
+            scored = sorted(merged.values(), key=lambda t: -t[0])[:config.k_best]
+            solutions = [sol for _, sol in scored]
+            extra["log_posterior"] = [lp for lp, _ in scored]
             if scored:
-                solutions = [sol for _, sol in scored]
-                extra["log_posterior"] = [lp for lp, _ in scored]
-                extra["fallback"] = f"strongest {size}"
-                break
+                extra["fallback"] = "strongest"
         if not solutions and search.exhausted:
             fallback = optimize(candidates, replace(config, engine=FALLBACK_ENGINE), seed)
             solutions = [h for h in (held_solution(s, held) for s in fallback.solutions) if h is not None]
