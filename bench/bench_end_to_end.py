@@ -15,6 +15,12 @@ the best of the repeats of each image kept (the machine is shared, so only ratio
 the recognizer and loading the model, which ``linknet recognize`` pays once per call:
 ``per_image_with_startup`` spreads it over the 10 images.
 
+``cli_10_textbook`` is the issue's measure itself: the wall time of one ``linknet recognize
+FOLDER --out OUT --force`` call on the 10 figures (start-up, reading, writing the JSON and the
+overlay, and the interpreter's exit included), divided by 10, in this process's Python; against
+the same call with ``--set optimizer.engine=fast`` (NSGA-II) as the reference, and with
+``--workers 2`` beside it. Each call runs ``repeats + 1`` times in turn, the fastest kept.
+
     python bench/bench_end_to_end.py [--quick] [--checkpoint MODEL.pt]
 """
 
@@ -81,6 +87,29 @@ def _startup(checkpoint: str | None) -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
+CLI_PATHS = {"exact": [], "fast": ["--set", "optimizer.engine=fast"], "workers2": ["--workers", "2"]}
+
+
+def _cli_seconds(folder: Path, out: Path, extra: list[str], checkpoint: str | None) -> float:
+    """Wall seconds of one ``linknet recognize`` call on every image of ``folder``."""
+    args = [sys.executable, "-m", "linknet", "recognize", str(folder), "--out", str(out), "--force", *extra]
+    args += ["--checkpoint", str(checkpoint)] if checkpoint else []
+    t0 = time.perf_counter()
+    subprocess.run(args, cwd=ROOT, check=True, capture_output=True)
+    return time.perf_counter() - t0
+
+
+def run_cli(folder: Path, repeats: int, checkpoint: str | None = None) -> dict:
+    """The ``cli_10_textbook`` row (module docstring)."""
+    best = {how: float("inf") for how in CLI_PATHS}
+    for r in range(repeats + 1):
+        for how, extra in CLI_PATHS.items():
+            best[how] = min(best[how], _cli_seconds(folder, folder.parent / f"out-{how}", extra, checkpoint))
+    images = len(list(folder.glob("*.png")))
+    return {"seconds": best["exact"] / images, "reference_seconds": best["fast"] / images,
+            "workers2_seconds": best["workers2"] / images, "images": images, "repeats": repeats + 1}
+
+
 def run(quick: bool = False, checkpoint: str | None = None) -> dict:
     """Times the 10 figures (see the module docstring); ``checkpoint`` instead of the shipped model."""
     repeats = 1 if quick else 2
@@ -89,7 +118,9 @@ def run(quick: bool = False, checkpoint: str | None = None) -> dict:
     best_opt = {how: [float("inf")] * IMAGES for how in PATHS}
     same = True
     with tempfile.TemporaryDirectory() as tmp:
-        paths = figures(Path(tmp))
+        (Path(tmp) / "figures").mkdir()
+        paths = figures(Path(tmp) / "figures")
+        cli = run_cli(Path(tmp) / "figures", repeats, checkpoint)
         for r in range(repeats):
             for k, path in enumerate(paths):
                 found = {}
@@ -104,6 +135,7 @@ def run(quick: bool = False, checkpoint: str | None = None) -> dict:
     mean_opt = {how: sum(best_opt[how]) / IMAGES for how in PATHS}
     common = {"startup_seconds": startup, "images": IMAGES, "repeats": repeats}
     return {
+        "cli_10_textbook": cli,
         "end_to_end_10_textbook_exact": {
             "seconds": mean["exact"], "reference_seconds": mean["batched"],
             "optimizer_seconds": mean_opt["exact"], "optimizer_reference_seconds": mean_opt["batched"],
