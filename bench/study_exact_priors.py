@@ -1,13 +1,19 @@
 """Choose the exact search's priors on new images of the training subsets only.
 
     python bench/study_exact_priors.py textbook|sketch [--count 40] [--checkpoint MODEL.pt]
+        [--body-priors ...] [--frame-priors ...] [--no-reference] [--max-nodes N] [--strongest K ...]
 
 Draws ``count`` new images of the split's *training* families (or sketchers) with a seed no
 training run uses, recognizes them with the shipped model of the split (its vision stages once
 per image, with its calibration), and runs the exact search under every pair of body prior and
 frame prior of the grid, and NSGA-II (the paper's search, five runs) for reference. Prints, per
 setting, top-1 and top-5 (of the answers written, best first) among the solvable images and the
-user effort ratio over all of them. The held-out subsets and the real drawings take no part.
+user effort ratio over all of them, and the search's mean and longest seconds an image, how
+often its node budget ran out and how often a fallback answered. ``--max-nodes`` and
+``--strongest`` change the exact search's budget and its fallback searches on the most probable
+joints (:data:`linknet.structure.exact.MAX_NODES`, :data:`~linknet.structure.exact.STRONGEST`;
+``--strongest 0``: none, NSGA-II answers where the budget runs out). The held-out subsets and the
+real drawings take no part.
 """
 from __future__ import annotations
 
@@ -15,6 +21,7 @@ import argparse
 import json
 import sys
 import tempfile
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -32,6 +39,7 @@ from linknet.evaluation.protocol import optimization_record  # noqa: E402
 from linknet.interface.recognize import load_default_model  # noqa: E402
 from linknet.fileio import save_image  # noqa: E402
 from linknet.pipeline import candidates, candidates_to_input, load_model  # noqa: E402
+from linknet.structure import exact  # noqa: E402
 from linknet.structure.optimize import optimize  # noqa: E402
 from linknet.vision.prepare import prepare_image  # noqa: E402
 
@@ -62,7 +70,12 @@ def main(argv=None) -> int:
     p.add_argument("--body-priors", type=float, nargs="+", default=BODY_PRIORS, help="the grid's body priors")
     p.add_argument("--frame-priors", type=float, nargs="+", default=FRAME_PRIORS, help="the grid's frame priors")
     p.add_argument("--no-reference", action="store_true", help="leave NSGA-II's reference row out")
+    p.add_argument("--max-nodes", type=int, default=exact.MAX_NODES, help="the exact search's node budget")
+    p.add_argument("--strongest", type=int, nargs="+", default=list(exact.STRONGEST),
+                   help="joint counts of the fallback searches (0: none)")
     args = p.parse_args(argv)
+    exact.MAX_NODES = args.max_nodes
+    exact.STRONGEST = tuple(k for k in args.strongest if k > 0)
     model = load_model(args.checkpoint) if args.checkpoint else load_default_model(args.split)
     items = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -81,14 +94,25 @@ def main(argv=None) -> int:
             config = replace(model.config.optimizer, engine="fast")
         else:
             config = replace(model.config.optimizer, engine="exact", body_prior=body_prior, frame_prior=frame_prior)
-        recs = [optimization_record(c, optimize(c, config), truth, radius) for c, truth, radius in items]
+        recs, seconds, spent, fallbacks = [], [], 0, 0
+        for c, truth, radius in items:
+            t0 = time.perf_counter()
+            result = optimize(c, config)
+            seconds.append(time.perf_counter() - t0)
+            spent += bool(result.extra.get("exhausted"))
+            fallbacks += "fallback" in result.extra
+            recs.append(optimization_record(c, result, truth, radius))
         solvable = [r for r in recs if r["solvable"]]
         row = {"engine": config.engine, "body_prior": body_prior, "frame_prior": frame_prior, "images": len(recs),
                "solvable": len(solvable),
                "top1_solvable": float(np.mean([r["merged_rank"] == 1 for r in solvable])) if solvable else None,
                "top5_solvable": float(np.mean([r["merged_rank"] is not None and r["merged_rank"] <= 5
                                                for r in solvable])) if solvable else None,
-               "user_effort_ratio": float(np.mean([r["user_effort_ratio"] for r in recs]))}
+               "user_effort_ratio": float(np.mean([r["user_effort_ratio"] for r in recs])),
+               "mean_seconds": float(np.mean(seconds)), "max_seconds": float(np.max(seconds)),
+               "budget_spent": spent, "fallbacks": fallbacks}
+        if body_prior is not None:
+            row.update(max_nodes=exact.MAX_NODES, strongest=list(exact.STRONGEST))
         rows.append(row)
         print(json.dumps(row), flush=True)
     return 0
