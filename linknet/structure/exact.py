@@ -55,6 +55,8 @@ several seconds an image; the branch and bound is tens of milliseconds on the sa
 
 from __future__ import annotations
 
+import functools
+import operator
 import sys
 import time
 from dataclasses import dataclass, replace
@@ -211,6 +213,7 @@ class ExactSearch:
                         continue
                     triangles[b].append((1 << self.edge_index[_pair(i, w)]) | (1 << self.edge_index[_pair(j, w)]))
         self.triangles = triangles
+        self.triangle_edges = [functools.reduce(operator.or_, masks, 0) for masks in triangles]  # their edges
         # The bound (see _bound): a body's gain (evidence above its prior) split over its edges
         # (a body of E edges owes prior / E of each), and its cost (below the prior) split over
         # its joints; edge_value[b][e] is the most edge e can bring through a body from b on
@@ -249,6 +252,13 @@ class ExactSearch:
         self.reliefs = sorted(((v, j) for j, v in enumerate(self.ground_odds) if v > 0), reverse=True)
         self.relief_from = [sum(sorted((v for v, j in self.reliefs if (self.joints_from[b] >> j) & 1),
                                        reverse=True)[:self.max_ground]) for b in range(len(self.bodies) + 1)]
+        # the same steps' sums where no joint (no edge) of the body is taken yet, the common case
+        self.closes_mask = [sum(1 << j for j in closes) for closes in self.closes]
+        self.steps_in = [sum(value for _, value, _ in steps) for steps in self.edge_steps]
+        self.steps_out = [sum(step for _, _, step in steps) for steps in self.edge_steps]
+        self.closes_value = [sum(self.positive_odds[j] for j in closes) for closes in self.closes]
+        self.body_value = [sum(self.positive_odds[j] for j in body) for body in self.bodies]
+        self.body_odds = [sum(float(self.joint_odds[j]) for j in body) for body in self.bodies]
         self.joint_odds_array = self.joint_odds
         self.joint_odds = [float(v) for v in self.joint_odds]
         self._hold(held or Held())
@@ -362,17 +372,25 @@ class ExactSearch:
         reach = score + edges + joints + (0.0 if frame is not None else self.frame_relief)
         if reach + self.relief_from[b] <= self._kth or reach + self._relief(b, touched) <= self._kth:
             return
-        body = self.bodies[b]
-        closes = self.closes[b]
-        joint_odds, positive = self.joint_odds, self.positive_odds
-        edges_out = edges - sum(step for e, _, step in self.edge_steps[b] if not (used >> e) & 1)
-        joints_out = joints - sum(positive[j] for j in closes if not (touched >> j) & 1)
-        mask = self.mask[b]
-        if not (used & mask) and not any(used & t == t for t in self.triangles[b]):
-            fresh = [j for j in body if not (touched >> j) & 1]
-            gain = self.evidence[b] + sum(joint_odds[j] for j in fresh)
-            edges_in = edges - sum(value for _, value, _ in self.edge_steps[b])
-            joints_in = joints - sum(positive[j] for j in fresh)
+        body, mask, positive = self.bodies[b], self.mask[b], self.positive_odds
+        if used & mask:
+            edges_out = edges - sum(step for e, _, step in self.edge_steps[b] if not (used >> e) & 1)
+        else:
+            edges_out = edges - self.steps_out[b]
+        if touched & self.closes_mask[b]:
+            joints_out = joints - sum(positive[j] for j in self.closes[b] if not (touched >> j) & 1)
+        else:
+            joints_out = joints - self.closes_value[b]
+        if not (used & mask) and not (used & self.triangle_edges[b]
+                                      and any(used & t == t for t in self.triangles[b])):
+            if touched & self.joint_mask[b]:
+                fresh = [j for j in body if not (touched >> j) & 1]
+                gain = self.evidence[b] + sum(self.joint_odds[j] for j in fresh)
+                joints_in = joints - sum(positive[j] for j in fresh)
+            else:
+                gain = self.evidence[b] + self.body_odds[b]
+                joints_in = joints - self.body_value[b]
+            edges_in = edges - self.steps_in[b]
             inside = touched | self.joint_mask[b]
             for j in body:
                 counts[j] += 1
