@@ -27,6 +27,7 @@ from tqdm import tqdm
 
 from linknet.config import Config, config_to_dict, save_config
 from linknet.data import render
+from linknet.data.render import randomized
 from linknet.data.labels import Label, write_label
 from linknet.errors import LinknetError
 from linknet.fileio import atomic_write_json, read_json, save_image
@@ -37,6 +38,7 @@ SPLITS = ("textbook", "sketch")
 DATA_VERSION = 1
 _SPLIT_CODE = {"textbook": 135, "sketch": 250}
 _PROBE_CODE = 36  # the probe sets' own random streams, apart from both splits
+_RANDOMIZED_CODE = 48  # the randomized family's own random streams
 
 
 def split_subsets(split: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
@@ -153,6 +155,28 @@ def generate_probe_set(family: str, out: str | os.PathLike, config: Config, mech
     return write_generated(out, samples(), count, config, key, f"generate {family}", progress)
 
 
+def randomized_samples(config: Config, count: int, seed: int = 0):
+    """``count`` samples of the randomized family (:mod:`linknet.data.render.randomized`): each
+    image's size, mechanism and every drawing choice drawn on its own; ``(name, subset,
+    Rendering, Mechanism)`` as :func:`write_generated` takes them."""
+    for index in range(count):
+        rng = np.random.default_rng([int(seed), _RANDOMIZED_CODE, int(index)])
+        width, height = randomized.image_size(rng)
+        mech = build(randomized.generator_config(config.generator, width, height), rng)
+        style = randomized.random_style(rng, width, height)
+        rendering = render.render(mech, style, rng, width, height, scale=config.render.supersample)
+        yield f"{randomized.FAMILY}_{index:05d}", randomized.FAMILY, rendering, mech
+
+
+def generate_randomized(out: str | os.PathLike, config: Config, count: int, seed: int = 0,
+                        progress: bool = True) -> Path:
+    """A SPEC dataset of ``count`` images of the randomized family."""
+    key = {"randomized": int(count), "seed": int(seed), "generator": config_to_dict(config.generator),
+           "render": config_to_dict(config.render), "versions": _versions()}
+    return write_generated(out, randomized_samples(config, count, seed), count, config, key,
+                           f"generate {randomized.FAMILY}", progress)
+
+
 def write_generated(out: str | os.PathLike, samples, count: int, config: Config, key: dict, desc: str,
                     progress: bool = True) -> Path:
     """Write ``(name, subset, Rendering, Mechanism)`` samples as a SPEC dataset at ``out``,
@@ -167,10 +191,10 @@ def write_generated(out: str | os.PathLike, samples, count: int, config: Config,
     try:
         (tmp / "images").mkdir(parents=True)
         (tmp / "labels").mkdir()
-        g = config.generator
         for name, subset, rendering, mech in tqdm(samples, total=count, desc=desc, unit="img", disable=not progress):
             save_image(tmp / "images" / f"{name}.png", rendering.image, compress_level=1)
-            label = Label(image=f"images/{name}.png", width=g.width, height=g.height,
+            height, width = rendering.image.shape[:2]
+            label = Label(image=f"images/{name}.png", width=width, height=height,
                           linkage=rendering.linkage, subset=subset, kind=rendering.kind,
                           extra_points=rendering.extra_points, extra=_label_extra(rendering, mech))
             write_label(tmp / "labels" / f"{name}.json", label)
