@@ -401,6 +401,15 @@ def test_generate_never_replaces_a_folder_of_other_files(tmp_path, capsys):
     assert (tmp_path / "project" / "thesis.tex").read_text() == "years of work\n"
 
 
+def test_generate_the_randomized_family(tmp_path, capsys):
+    assert main(["generate", "--split", "randomized", "--out", str(tmp_path / "r")]) == 2
+    assert "give --count" in _one_error(capsys)
+    assert main(["generate", "--split", "randomized", "--count", "2", "--out", str(tmp_path / "r")]) == 0
+    assert sorted(f.name for f in (tmp_path / "r" / "images").iterdir()) == ["randomized_00000.png",
+                                                                            "randomized_00001.png"]
+    assert main(["show", str(tmp_path / "r"), "--out", str(tmp_path / "sheet.png")]) == 0
+
+
 def test_import_labelme_into_its_own_folder(tmp_path, capsys, figure):
     """--out the dataset the files came from: the image is kept in place, the label written beside."""
     rgb, _ = figure

@@ -27,7 +27,7 @@ atexit.register(gc.freeze)
 
 def _cmd_generate(args) -> int:
     from linknet.config import load_config
-    from linknet.data.datasets import generate_split
+    from linknet.data.datasets import generate_randomized, generate_split
     from linknet.fileio import ensure_dir
 
     out = Path(args.out)
@@ -39,7 +39,12 @@ def _cmd_generate(args) -> int:
         raise LinknetError("exists and is not a folder", out)
     ensure_dir(out.parent)
     config = load_config(args.config)
-    out = generate_split(args.split, out, config, count=args.count, seed=args.seed, progress=True)
+    if args.split == "randomized":
+        if args.count is None:
+            raise LinknetError("the randomized family has no fixed size: give --count", "--count")
+        out = generate_randomized(out, config, args.count, seed=args.seed or 0, progress=True)
+    else:
+        out = generate_split(args.split, out, config, count=args.count, seed=args.seed, progress=True)
     print(f"wrote {out}")
     return 0
 
@@ -245,10 +250,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="linknet", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
 
-    g = sub.add_parser("generate", help="write a synthetic SPEC dataset (textbook or sketch split)")
-    g.add_argument("--split", choices=["textbook", "sketch"], required=True)
+    g = sub.add_parser("generate", help="write a synthetic SPEC dataset (textbook or sketch split, or the "
+                                        "randomized family)")
+    g.add_argument("--split", choices=["textbook", "sketch", "randomized"], required=True)
     g.add_argument("--out", required=True)
-    g.add_argument("--count", type=int, default=None, help="number of images (default: the split's size)")
+    g.add_argument("--count", type=int, default=None,
+                   help="number of images (default: the split's size; randomized: required)")
     g.add_argument("--seed", type=int, default=None)
     g.add_argument("--config", default=None, help="a YAML config whose generator/render sections apply")
     g.set_defaults(func=_cmd_generate)
