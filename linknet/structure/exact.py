@@ -31,9 +31,9 @@ describes, all enforced exactly):
 
 Search: branch and bound over the candidate bodies (each in as a moving body, in as the frame,
 or out), bodies grouped joint by joint so that each joint is soon *closed* (every body holding
-it decided). A branch is cut when (a) its score plus the most the undecided bodies that share
-no edge with it could add (their positive evidence, each new joint's positive log-odds once)
-cannot beat the k-th best valid hypothesis found, or (b) a closed joint breaks Appendix A's
+it decided). A branch is cut when (a) its score plus the most the undecided bodies could add
+(each free edge's share of its best body's positive evidence, each new joint's positive
+log-odds once: :meth:`ExactSearch._bound`) cannot beat the k-th best valid hypothesis found, or (b) a closed joint breaks Appendix A's
 zero-DOF test (two free ends share a body with one joint: a body pinned at two pivots, a dyad
 between two), which no later body can repair. The first pass only looks above a floor 4 nats
 below the best case, then 8, 16, ... until k answers are found or nothing is left. The answers
