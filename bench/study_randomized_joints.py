@@ -1,11 +1,12 @@
 """Does the randomized family teach the joint detector anything the held-out drawings need?
 
-    python bench/study_randomized_joints.py [--train 42] [--randomized 0 42 126] [--config configs/textbook.yaml]
+    python bench/study_randomized_joints.py [--split textbook|sketch] [--train 42] [--randomized 0 42 126]
+        [--config configs/SPLIT.yaml]
 
 Trains the config's joint detector (g1, with its foreground filter h1) on ``--train`` images of
-the textbook split's *training* families, alone and with each number of randomized images added
+the split's *training* families or sketchers, alone and with each number of randomized images added
 (:mod:`linknet.data.render.randomized`, drawn as files and read at working scale as ``linknet
-recognize`` reads them), and scores each detector's joints on the held-out families of the split
+recognize`` reads them), and scores each detector's joints on the held-out subsets of the split
 (the judge), on the plotting-library probe and on ``../shared/realworld`` (reported, never used
 to choose): joint AP and the recall of true joints by any candidate, as ``evaluate.py`` scores
 them. One JSON row per detector.
@@ -73,17 +74,18 @@ def score(detector, config, samples) -> dict:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
-    p.add_argument("--config", default=str(ROOT / "configs" / "textbook.yaml"))
+    p.add_argument("--split", choices=["textbook", "sketch"], default="textbook")
+    p.add_argument("--config", default=None, help="default: configs/SPLIT.yaml")
     p.add_argument("--train", type=int, default=42, help="images of the training families")
     p.add_argument("--randomized", type=int, nargs="+", default=[0, 42, 126], help="randomized images added")
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args(argv)
-    config = load_config(args.config)
-    samples = load_dataset(cached_split("textbook", config, progress=True))
-    _, held_out = split_subsets("textbook")
+    config = load_config(args.config or str(ROOT / "configs" / f"{args.split}.yaml"))
+    samples = load_dataset(cached_split(args.split, config, progress=True))
+    _, held_out = split_subsets(args.split)
     train = [s for s in samples if s.label.subset not in held_out]
     train = [train[k] for k in np.random.default_rng(args.seed).permutation(len(train))[:args.train]]
-    tests = {"held_out_families": [s for s in samples if s.label.subset in held_out],
+    tests = {"held_out_subsets": [s for s in samples if s.label.subset in held_out],
              "probe_plot_dashed_frame": load_dataset(PROBE) if PROBE.is_dir() else [],
              "realworld (report only)": load_dataset(REALWORLD)}
     base = at_working_scale(train)
@@ -94,7 +96,8 @@ def main(argv=None) -> int:
             data = base + extra_all[:count]
             t0 = time.perf_counter()
             detector = train_joints([g for g, _ in data], [lab for _, lab in data], config)
-            row = {"train": len(base), "randomized": count, "train_seconds": time.perf_counter() - t0}
+            row = {"split": args.split, "train": len(base), "randomized": count,
+                   "train_seconds": time.perf_counter() - t0}
             for name, test in tests.items():
                 if test:
                     row[name] = score(detector, config, test)
