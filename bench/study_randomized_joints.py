@@ -34,7 +34,7 @@ from linknet.evaluation.metrics import match_radius, scoring_truth  # noqa: E402
 from linknet.evaluation.protocol import detection_summary, joint_record  # noqa: E402
 from linknet.mechanics.linkage import Linkage  # noqa: E402
 from linknet.pipeline import detect_joints, train_joints  # noqa: E402
-from linknet.vision.prepare import input_to_working, prepare_image, working_to_input  # noqa: E402
+from linknet.vision.prepare import prepare_image  # noqa: E402
 
 REALWORLD = ROOT.parent / "shared" / "realworld"
 PROBE = ROOT / "data" / "probe-plot_dashed_frame"
@@ -47,9 +47,8 @@ def at_working_scale(samples):
     for s in samples:
         prep = prepare_image(s.image_path)
         lk = s.label.linkage
-        moved = Linkage(input_to_working(lk.joints, prep.sx, prep.sy), lk.edges, lk.ground)
-        extra = input_to_working(s.label.extra_points, prep.sx, prep.sy) if len(s.label.extra_points) else \
-            s.label.extra_points
+        moved = Linkage(prep.to_working(lk.joints), lk.edges, lk.ground)
+        extra = prep.to_working(s.label.extra_points) if len(s.label.extra_points) else s.label.extra_points
         out.append((prep.grey, replace(s.label, linkage=moved, extra_points=extra, width=prep.grey.shape[1],
                                        height=prep.grey.shape[0])))
     return out
@@ -61,7 +60,7 @@ def score(detector, config, samples) -> dict:
     for s in samples:
         prep = prepare_image(s.image_path)
         xy, conf = detect_joints(detector, prep.grey, config)
-        xy = working_to_input(xy, prep.sx, prep.sy)
+        xy = prep.to_input(xy)
         truth = scoring_truth(s.label)
         radius = match_radius(s.label.width, s.label.height)
         rec, pred_to_true = joint_record(xy, conf, truth, radius)
