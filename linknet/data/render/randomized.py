@@ -4,8 +4,8 @@ The fixed families (:mod:`linknet.data.render.styles`) each stand for one book o
 set of conventions that go together. Other people's drawings mix conventions in ways no family
 does, so this family draws each choice on its own: the image's size (300-1600 px on the longer
 side) and aspect (1:1.9 to 1.9:1), the line width (0.5-8 px), the ink and fill colours (dark,
-pastel or grey), the pins (rings, dotted rings, dots, double rings, bare junctions), the bars
-(capsules, filled bars, lines), the plates (outlined, filled, hatched, translucent, a triangle
+pastel or grey), the pins (rings, dotted rings, dots, double rings, discs with a letter, bare
+junctions), the bars (capsules, filled bars, lines, double lines), the plates (outlined, filled, hatched, translucent, a triangle
 of bars), the ground (hatching, triangles, blocks, bearings, small triangles, a drawn frame link
 or nothing), the lettering (face, size, colour, scheme), every kind of clutter the families draw
 (dimensions, angles, captions, reference lines, axes, grids, coupler curves, ghost poses,
@@ -33,9 +33,9 @@ FAMILY = "randomized"
 REFERENCE_SIDE = 800.0  # the sizes of FigureStyle are given for 800 x 600
 LONGER_SIDE = (300, 1600)
 MAX_ASPECT = 1.9
-BARS = ("capsule", "filled", "line")          # never "vector" (vector_loop)
+BARS = ("capsule", "filled", "line", "double")  # never "vector" (vector_loop)
 PLATES = ("outlined", "filled", "hatched", "sticks")
-PINS = ("ring", "ring_dot", "dot", "double_ring", "none")
+PINS = ("ring", "ring_dot", "dot", "double_ring", "lettered", "none")
 GROUNDS = ("hatched_base", "triangle", "block", "bearing", "small_triangle", "none")
 LETTERS = ("letters", "O_numbers", "P_numbers", "numbers", None)
 AXES = ("none", "none", "arrows", "box", "cross")
@@ -72,6 +72,8 @@ def random_style(rng: np.random.Generator, width: int = 800, height: int = 600) 
     bar = str(rng.choice(BARS))
     line_width = float(np.clip(np.exp(rng.uniform(np.log(0.5), np.log(8.0))), 0.5, 8.0))
     bar_width = float(p(max(line_width, 1.0), 8.0)) if bar == "line" else float(p(6.0, 24.0) * s)
+    pin = str(rng.choice(PINS))
+    pin_radius = float(p(7.0, 14.0) * s) if pin == "lettered" else float(p(2.0, 10.0) * s)
     fills = str(rng.choice(["grey", "pastel", "white"]))
     bar_fill = (255, 255, 255) if fills == "white" else _colour(rng, fills)
     palette: tuple = ()
@@ -84,7 +86,7 @@ def random_style(rng: np.random.Generator, width: int = 800, height: int = 600) 
         bar=bar, bar_width=bar_width, bar_fill=bar_fill, bar_alpha=255, palette=palette,
         plate=str(rng.choice(PLATES)), plate_fill=_colour(rng, str(rng.choice(["grey", "pastel"]))),
         plate_alpha=int(rng.choice([255, 255, int(rng.integers(110, 230))])),
-        corner_radius=float(p(0.0, 12.0) * s), pin=str(rng.choice(PINS)), pin_radius=float(p(2.0, 10.0) * s),
+        corner_radius=float(p(0.0, 12.0) * s), pin=pin, pin_radius=pin_radius,
         pin_fill=(255, 255, 255) if p() < 0.8 else _colour(rng, "any"),
         ground=str(rng.choice(GROUNDS)), ground_size=float(p(10.0, 30.0) * s),
         ground_colour=None if p() < 0.7 else _colour(rng, "any"),

@@ -24,7 +24,7 @@ class FigureStyle:
     kind: str                      # textbook | render | sketch (the label's ``kind``)
     ink: RGB = (0, 0, 0)
     line_width: float = 2.0
-    bar: str = "capsule"           # capsule | filled | line | vector
+    bar: str = "capsule"           # capsule | filled | line | vector | double
     bar_width: float = 12.0
     bar_fill: RGB = (255, 255, 255)
     bar_alpha: int = 255
@@ -33,7 +33,7 @@ class FigureStyle:
     plate_fill: RGB = (200, 200, 200)
     plate_alpha: int = 255
     corner_radius: float = 8.0
-    pin: str = "ring"              # ring | ring_dot | dot | double_ring | none
+    pin: str = "ring"              # ring | ring_dot | dot | double_ring | lettered | none
     pin_radius: float = 6.0
     pin_fill: RGB = (255, 255, 255)
     ground: str = "hatched_base"   # hatched_base | triangle | block | bearing | small_triangle | none

@@ -120,6 +120,11 @@ def draw_bar(pen, p, q, style: FigureStyle, colour, alpha: int = 255) -> None:
         else:
             pen.stroke([p, q], with_alpha(colour, alpha), style.bar_width)
         return
+    if style.bar == "double":  # two parallel strokes bar_width apart (diagram editors' double lines)
+        side = perp(unit(q - p)) * style.bar_width / 2
+        for sign in (1.0, -1.0):
+            pen.stroke([p + sign * side, q + sign * side], with_alpha(colour, alpha), style.line_width)
+        return
     outline = rounded_outline(np.array([p, q]), style.bar_width / 2)
     if style.bar == "filled":
         fill = style.bar_fill if not style.palette else colour
@@ -188,7 +193,9 @@ def draw_pin(pen, c, style: FigureStyle, colour=None, radius: float | None = Non
         return
     pen.disc(c, r, style.pin_fill)
     pen.circle(c, r, colour, w)
-    if style.pin == "ring_dot":
+    if style.pin == "lettered":  # a disc with a letter inside, the letter of no label
+        pen.text(c, chr(ord("A") + int(pen.rng.integers(26))), style.face, r * 1.2, colour)
+    elif style.pin == "ring_dot":
         pen.disc(c, max(r * 0.3, 1.3), colour)
     elif style.pin == "double_ring":
         pen.circle(c, r * 0.55, colour, w)
