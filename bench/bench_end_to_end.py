@@ -18,8 +18,10 @@ the recognizer and loading the model, which ``linknet recognize`` pays once per 
 ``cli_10_textbook`` is the issue's measure itself: the wall time of one ``linknet recognize
 FOLDER --out OUT --force`` call on the 10 figures (start-up, reading, writing the JSON and the
 overlay, and the interpreter's exit included), divided by 10, in this process's Python; against
-the same call with ``--set optimizer.engine=fast`` (NSGA-II) as the reference, and with
-``--workers 2`` beside it. Each call runs ``repeats + 1`` times in turn, the fastest kept.
+the same call with ``--set optimizer.engine=fast`` (NSGA-II) as the reference. By default a call
+on several images runs one forked worker per core; ``one_process_seconds`` is the same call with
+``--workers 1`` (everything in one process) beside it. Each call runs ``repeats + 1`` times in
+turn, the fastest kept.
 
     python bench/bench_end_to_end.py [--quick] [--checkpoint MODEL.pt]
 """
@@ -42,6 +44,7 @@ from PIL import Image  # noqa: E402
 
 from linknet.config import Config  # noqa: E402
 from linknet.data.datasets import make_sample, split_plan  # noqa: E402
+from linknet.executor import default_workers  # noqa: E402
 from linknet.interface.recognize import load_default_model, prepare_image  # noqa: E402
 from linknet.pipeline import candidates, load_model  # noqa: E402
 from linknet.structure.optimize import candidate_edges, optimize  # noqa: E402
@@ -87,7 +90,7 @@ def _startup(checkpoint: str | None) -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
-CLI_PATHS = {"exact": [], "fast": ["--set", "optimizer.engine=fast"], "workers2": ["--workers", "2"]}
+CLI_PATHS = {"exact": [], "fast": ["--set", "optimizer.engine=fast"], "one_process": ["--workers", "1"]}
 
 
 def _cli_seconds(folder: Path, out: Path, extra: list[str], checkpoint: str | None) -> float:
@@ -107,7 +110,7 @@ def run_cli(folder: Path, repeats: int, checkpoint: str | None = None) -> dict:
             best[how] = min(best[how], _cli_seconds(folder, folder.parent / f"out-{how}", extra, checkpoint))
     images = len(list(folder.glob("*.png")))
     return {"seconds": best["exact"] / images, "reference_seconds": best["fast"] / images,
-            "workers2_seconds": best["workers2"] / images, "images": images, "repeats": repeats + 1}
+            "one_process_seconds": best["one_process"] / images, "workers": default_workers(images), "images": images, "repeats": repeats + 1}
 
 
 def run(quick: bool = False, checkpoint: str | None = None) -> dict:

@@ -224,8 +224,10 @@ def test_subprocess_reports_without_traceback(tmp_path, untrained_checkpoint):
     assert "Traceback" not in proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == len(files), proc.stderr
-    for line, f, fault in zip(lines, files, ("no linkage found", "no such file", "empty file", "too large")):
-        assert line.startswith(f"linknet: error: {f}: ") and fault in line, line
+    # one line per input, in the order the workers finish (one per core by default)
+    for f, fault in zip(files, ("no linkage found", "no such file", "empty file", "too large")):
+        line, = [line for line in lines if line.startswith(f"linknet: error: {f}: ")]
+        assert fault in line, line
 
 
 def _recognition_file(folder: Path, linkage: Linkage, name: str) -> Path:

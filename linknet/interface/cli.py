@@ -120,7 +120,7 @@ def _cmd_recognize(args) -> int:
     from tqdm import tqdm
 
     from linknet.config import save_config
-    from linknet.executor import make_executor
+    from linknet.executor import default_workers, make_executor
     from linknet.fileio import check_outputs, ensure_dir
     from linknet.interface.recognize import (
         BatchSettings,
@@ -147,7 +147,9 @@ def _cmd_recognize(args) -> int:
     save_config(out / "config.yaml", model.config)
     counts = {"done": 0, "skipped": 0, "failed": 0}
     failures = []
-    with make_executor(args.workers, args.scheduler) as executor:
+    # several images use every core by default (a pool of forked workers shares the start-up)
+    workers = args.workers if args.workers is not None else default_workers(len(images))
+    with make_executor(workers, args.scheduler) as executor:
         if len(images) > 1:
             print(f"recognize: {len(images)} images {executor.where} -> {out}")
         # a bar only for several images on a terminal (tqdm's disable=None)
@@ -237,10 +239,14 @@ def _cmd_serve(args) -> int:
     return 0
 
 
-def executor_arguments(p: argparse.ArgumentParser) -> None:
-    """``--workers`` and ``--scheduler``, shared by ``linknet recognize`` and ``evaluate.py``."""
-    p.add_argument("--workers", type=int, default=1,
-                   help="local worker processes (default 1: in this process; 0: one per core)")
+def executor_arguments(p: argparse.ArgumentParser, per_core: bool = False) -> None:
+    """``--workers`` and ``--scheduler``, shared by ``linknet recognize`` and ``evaluate.py``.
+
+    ``per_core``: the default is one worker per core, at most one per job (``--workers`` None),
+    instead of 1 (in this process)."""
+    p.add_argument("--workers", type=int, default=None if per_core else 1,
+                   help="local worker processes (1: in this process; 0: one per core; default "
+                        + ("one per core, at most one per image)" if per_core else "1)"))
     p.add_argument("--scheduler", default=None,
                    help="a Dask scheduler address (tcp://HOST:PORT; default $LINKNET_SCHEDULER), or 'local' "
                         "for a LocalCluster of --workers processes; needs the 'cluster' extra")
@@ -285,7 +291,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--crank", default=None, help="driving crank as 'G,M' (ground pivot, moving joint)")
     r.add_argument("--set", action="append", default=[], metavar="optimizer.KEY=VALUE",
                    help="change an optimizer setting, e.g. --set optimizer.runs=1 (faster, less thorough)")
-    executor_arguments(r)
+    executor_arguments(r, per_core=True)
     r.add_argument("--force", action="store_true",
                    help="recognize every image again (default: skip images whose outputs exist and match "
                         "the model, settings and image)")
