@@ -97,8 +97,9 @@ def test_bad_inputs_one_line_each_and_the_others_still_processed(tmp_path, capsy
     assert rc == 1
     errors = _errors(captured.err)
     assert len(errors) == len(bad) == len(captured.err.strip().splitlines())
-    for line, (name, fault) in zip(errors, bad.items()):
-        assert line.startswith(f"linknet: error: {tmp_path / name}: ") and fault in line, line
+    for name, fault in bad.items():  # in the order the workers finish (one per core by default)
+        line, = [line for line in errors if line.startswith(f"linknet: error: {tmp_path / name}: ")]
+        assert fault in line, line
     assert sorted(p.name for p in out.iterdir()) == ["config.yaml", "good.json", "good.png", "records"]
     data = json.loads((out / "good.json").read_text())
     assert (data["image"], data["width"], data["height"]) == (str(good), 1600, 1200)
