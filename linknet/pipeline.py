@@ -40,7 +40,7 @@ from linknet.config import Config, config_from_dict, config_to_dict, missing_key
 from linknet.errors import LinknetError
 from linknet.fileio import atomic_write
 from linknet.mechanics.linkage import Linkage
-from linknet.structure.optimize import optimize
+from linknet.structure.optimize import drawn_frame, optimize
 from linknet.vision.bodies import (
     BODY_METHODS,
     BodyDetector,
@@ -51,6 +51,7 @@ from linknet.vision.bodies import (
     train_body_detector,
 )
 from linknet.vision.foreground import filter_by_mask, foreground_mask
+from linknet.vision.geodesic import dash_reader
 from linknet.vision.joints import JOINT_METHODS, JointDetector, JointVariant, joint_variants, train_joint_detector
 from linknet.vision.prepare import (  # noqa: F401  (the pipeline's first stage, re-exported)
     MIN_INPUT_SIDE,
@@ -267,6 +268,20 @@ def candidates_to_input(cands: Candidates, scale) -> Candidates:
     return replace(cands, joints=working_to_input(cands.joints, sx, sy))
 
 
+def with_drawn_frames(result, grey: np.ndarray):
+    """h3's result with each solution's frame on its dashed link, where the drawing has one
+    (:func:`~linknet.structure.optimize.drawn_frame`; the same edges and score, other pivots)."""
+    dashed = dash_reader(grey)
+
+    def solution(s: Solution) -> Solution:
+        lk = s.linkage
+        moved = drawn_frame(lk, lambda i, j: dashed(lk.joints[i], lk.joints[j]))
+        return s if moved is lk else replace(s, linkage=moved)
+
+    return replace(result, solutions=tuple(solution(s) for s in result.solutions),
+                   runs=tuple(replace(r, solutions=tuple(solution(s) for s in r.solutions)) for r in result.runs))
+
+
 def recognize(stages: Model | Stages, grey: np.ndarray, seed: int = 0) -> Recognition:
     """g1, h1, g2, h2 and h3 on one grey image at working scale.
 
@@ -282,7 +297,7 @@ def recognize(stages: Model | Stages, grey: np.ndarray, seed: int = 0) -> Recogn
     if calibrate is not None:
         cands = calibrate(cands)
     t1 = time.perf_counter()
-    result = stages.optimize(cands, seed)
+    result = with_drawn_frames(stages.optimize(cands, seed), grey)
     t2 = time.perf_counter()
     return Recognition(xy, conf, pairs, pconf, cands, result, (int(grey.shape[1]), int(grey.shape[0])),
                        {"detection": t1 - t0, "optimization": t2 - t1})

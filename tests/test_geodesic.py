@@ -6,9 +6,11 @@ from PIL import Image, ImageDraw
 
 from linknet.vision.geodesic import (
     INTENSITY_FLOOR,
+    dash_reader,
     geodesic_features,
     geodesic_features_reference,
     octile_distance,
+    segment_dashes,
     segment_ink,
 )
 
@@ -177,3 +179,32 @@ def test_segment_ink_reads_the_straight_line_not_the_cheapest_path():
     # A pair closer than the two ends' radii is sampled whole.
     close = segment_ink(grey, np.array([[100.0, 50.0], [104.0, 50.0]]))
     assert close[0, 1] == pytest.approx(INTENSITY_FLOOR)
+
+
+def _lines(ink: int = 0, width: int = 2):
+    """Paper with a solid line, a dashed one (8 on, 5 off), a hatched strip and nothing: the
+    ends ``{name: (a, b)}`` of a segment along each."""
+    img = Image.new("L", (400, 300), 245)
+    d = ImageDraw.Draw(img)
+    d.line([(40, 50), (360, 50)], fill=ink, width=width)
+    for x in range(40, 360, 13):
+        d.line([(x, 120), (min(x + 8, 360), 120)], fill=ink, width=width)
+    d.rectangle([40, 190, 360, 230], outline=ink)
+    for x in range(40, 360, 10):  # hatching: thin strokes across the strip's middle line
+        d.line([(x, 230), (x + 40, 190)], fill=ink, width=1)
+    segments = {"solid": ((40, 50), (360, 50)), "dashed": ((40, 120), (360, 120)),
+                "hatched": ((40, 210), (360, 210)), "paper": ((40, 270), (360, 270))}
+    return np.asarray(img, np.float32) / 255.0, segments
+
+
+@pytest.mark.parametrize("ink", [0, 170])  # black, and a light grey line
+def test_segment_dashes_tell_a_dashed_line(ink):
+    grey, segments = _lines(ink)
+    dashed = dash_reader(grey)
+    # read across, hatching is dashes too: drawn_frame reads binary links only, not plates
+    assert {name: dashed(a, b) for name, (a, b) in segments.items()} == {
+        "solid": False, "dashed": True, "hatched": True, "paper": False}
+    gaps, share = segment_dashes(grey, *segments["dashed"])
+    assert gaps >= 20 and 0.5 < share < 0.75  # 8 of every 13 pixels
+    assert segment_dashes(grey, *segments["solid"]) == (0, 1.0)
+    assert segment_dashes(grey, *segments["paper"]) == (0, 0.0)

@@ -39,11 +39,6 @@ def _recognized(family: str, seed: int, dashed_frame: bool = False):
     return rec, drawn, scoring_truth(label), match_radius(800, 600)
 
 
-FRAME_NOT_TOLD = pytest.mark.xfail(
-    strict=True, reason="issue 14, not met: no evidence tells the dashed frame from the solid links "
-                        "(ground symbols are not detected), and the lowest-pivot rule picks another link")
-
-
 @pytest.mark.parametrize("seed", [1, 7])
 def test_a_four_bar_with_a_dashed_frame_and_no_ground_symbols(seed):
     rec, drawn, truth, radius = _recognized("fourbar-crank-rocker", seed, dashed_frame=True)
@@ -51,9 +46,10 @@ def test_a_four_bar_with_a_dashed_frame_and_no_ground_symbols(seed):
     assert solution_correct(rec.solutions[0].linkage, truth, radius)  # the frame line is an edge of it
 
 
-@pytest.mark.parametrize("seed", [pytest.param(1, marks=FRAME_NOT_TOLD), 7])
+@pytest.mark.parametrize("seed", [1, 7])
 def test_the_dashed_frame_is_the_frame(seed):
-    # its two joints are the ground pivots of the answer, so the right link turns
+    # its two joints are the ground pivots of the answer, so the right link turns (seed 1: the
+    # lowest link is another one; the dashes decide, linknet.structure.optimize.drawn_frame)
     rec, drawn, truth, radius = _recognized("fourbar-crank-rocker", seed, dashed_frame=True)
     top = rec.solutions[0]
     frame = drawn.linkage.joints[list(drawn.ground_ground_edges[0])]

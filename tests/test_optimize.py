@@ -23,6 +23,7 @@ from linknet.structure.optimize import (
     distinct_solutions,
     edge_gene,
     genotype_length,
+    drawn_frame,
     infer_ground,
     front_evidence,
     hypothesis_log_likelihood,
@@ -230,6 +231,22 @@ def test_ground_inference_with_drawn_frame_link():
     lk = four_bar()
     edges = list(lk.edges) + [(0, 3)]
     assert set(infer_ground(lk.joints, edges)) == {0, 3}
+
+
+def test_the_dashed_link_is_the_drawn_frame():
+    # a four-bar drawn with its frame: every link passes as the frame, the lowest is taken
+    joints = np.array([[100.0, 300.0], [140.0, 200.0], [300.0, 180.0], [320.0, 320.0]])
+    edges = [(0, 1), (1, 2), (2, 3), (0, 3)]
+    lk = Linkage(joints, edges, infer_ground(joints, edges))
+    assert set(lk.ground) == {0, 3}
+    moved = drawn_frame(lk, lambda i, j: {i, j} == {1, 2})  # the top link is drawn dashed
+    assert set(moved.ground) == {1, 2} and moved.edges == lk.edges
+    assert drawn_frame(lk, lambda i, j: {i, j} == {0, 3}) is lk  # the frame is the dashed one
+    assert drawn_frame(lk, lambda i, j: False) is lk  # nothing dashed: the lowest stays
+    assert drawn_frame(lk, lambda i, j: {i, j} in ({1, 2}, {2, 3})) is lk  # two dashed: no telling
+    # a mechanism whose pivots are not joined by a drawn link keeps them
+    open_chain = Linkage(joints, edges[:3], (0, 3))
+    assert drawn_frame(open_chain, lambda i, j: {i, j} == {1, 2}) is open_chain
 
 
 def test_noisy_candidates_hold_the_truth():

@@ -786,6 +786,43 @@ def lowest_ground_set(joints, edges, C: np.ndarray, forced: tuple[int, ...], g: 
     return tuple(max(good, key=lambda s: joints[list(s), 1].mean()))
 
 
+def drawn_frame(linkage: Linkage, dashed) -> Linkage:
+    """The mechanism with its drawn frame moved to the dashed link, where the drawing says so.
+
+    A mechanism whose pivots are joined by a drawn binary link (the frame) is the same loop,
+    with the same score, whichever of its binary links is taken as the frame: every link of a
+    four-bar passes the mobility test (kinematic inversion), and the search and the ground rules
+    then take the lowest. Figures that draw the frame as a dashed line say which one it is:
+    where the frame link is not ``dashed`` and exactly one other binary link is, and its joints
+    (with the free ends) are pivots that leave the mechanism one degree of freedom at the drawn
+    pose (:func:`lowest_ground_set`), that link becomes the frame. Otherwise ``linkage`` as is.
+
+    Args:
+        linkage: a mechanism with its ground pivots.
+        dashed: callable ``(i, j) -> bool``, whether the segment between joints ``i`` and ``j``
+            is drawn dashed (:func:`linknet.vision.geodesic.is_dashed`).
+    """
+    ground = set(linkage.ground)
+    links = [b for b in linkage.bodies if len(b) == 2]
+    frames = [b for b in links if set(b) <= ground]
+    if len(frames) != 1 or dashed(*frames[0]):
+        return linkage
+    others = [b for b in links if b != frames[0] and dashed(*b)]
+    if len(others) != 1:
+        return linkage
+    frame = others[0]
+    moving = [b for b in linkage.bodies if b != frame]
+    C = np.zeros((linkage.num_joints, len(moving)), np.int64)
+    for c, body in enumerate(moving):
+        C[list(body), c] = 1
+    free = {int(j) for j in np.flatnonzero(C.sum(axis=1) == 1)}
+    forced = tuple(sorted(free | set(frame)))
+    if len(forced) > len(ground):
+        return linkage
+    pivots = lowest_ground_set(linkage.joints, linkage.edges, C, forced, len(ground), dof=kinematic_dof(linkage))
+    return linkage if pivots is None else Linkage(linkage.joints, linkage.edges, pivots)
+
+
 # ---------------------------------------------------------------------------------------------
 # The stage
 

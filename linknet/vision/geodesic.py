@@ -294,6 +294,65 @@ def segment_ink(grey: np.ndarray, joints: np.ndarray, *, radius: float | None = 
     return out
 
 
+#: :func:`is_dashed`: a segment is drawn dashed where at least this many gaps of paper, each
+#: bounded by ink, interrupt it and ink covers a share of it within these bounds (chosen on the
+#: training families: ``python bench/study_drawn_frame.py``).
+DASH_GAPS = 3
+DASH_INK = (0.3, 0.9)
+
+
+def segment_dashes(grey: np.ndarray, a, b, *, width: float = 2.0, end: float | None = None) -> tuple[int, float]:
+    """How the straight segment from ``a`` to ``b`` (``(x, y)``) is drawn: ``(gaps, ink share)``.
+
+    The segment is read every pixel, each sample the darkest of the cost image (as
+    :func:`geodesic_features` makes it) within ``width`` pixels across the line, leaving out
+    ``end`` at each end (the pin markers; default 1 % of the diagonal). A sample is ink where it
+    is darker than halfway from the segment's darkest (its 5th percentile) to paper, so a light
+    or thin dashed line reads as well as a black one; a segment with nothing darker than 0.85
+    of paper on it is paper. ``gaps``: the runs of paper of two or more samples with ink on both
+    sides. A solid line has none and a share near 1; a dashed one several and a share between;
+    paper, or a hollow bar's middle, no ink. :func:`is_dashed` reads the pair.
+    """
+    return _dashes(_cost_image(grey, INTENSITY_FLOOR, True), a, b, width, end)
+
+
+def dash_reader(grey: np.ndarray, **options):
+    """``dashed(a, b) -> bool``: :func:`is_dashed` of :func:`segment_dashes` on ``grey``, its
+    cost image made once, for many segments of one image."""
+    cost = _cost_image(grey, INTENSITY_FLOOR, True)
+    return lambda a, b: is_dashed(*_dashes(cost, a, b, **options))
+
+
+def _dashes(cost: np.ndarray, a, b, width: float = 2.0, end: float | None = None) -> tuple[int, float]:
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    length = float(np.linalg.norm(b - a))
+    end = 0.01 * math.hypot(*cost.shape) if end is None else float(end)
+    if length <= 2 * end + 4:
+        return 0, 0.0
+    u = (b - a) / length
+    t = np.arange(end, length - end, 1.0)
+    offsets = np.arange(-width, width + 0.5, 1.0)
+    pts = a + t[:, None, None] * u + offsets[None, :, None] * np.array([-u[1], u[0]])  # (T, O, 2)
+    values = ndimage.map_coordinates(cost, [pts[..., 1].ravel(), pts[..., 0].ravel()], order=1, mode="nearest")
+    darkest = values.reshape(len(t), len(offsets)).min(axis=1)
+    low = float(np.percentile(darkest, 5))
+    if low > 0.85:
+        return 0, 0.0
+    on = darkest < (low + 1.0) / 2
+    first, last = np.flatnonzero(on)[[0, -1]]
+    # runs of paper between ink: where the samples switch from ink to paper and back
+    switches = np.flatnonzero(np.diff(on[first:last + 1].astype(np.int8)))
+    gaps = int(np.sum((switches[1::2] - switches[::2]) >= 2)) if len(switches) >= 2 else 0
+    return gaps, float(on.mean())
+
+
+def is_dashed(gaps: int, share: float) -> bool:
+    """A segment read by :func:`segment_dashes` is dashed: :data:`DASH_GAPS` gaps and more,
+    and ink over a share of it within :data:`DASH_INK` (a dashed line, not two pins far apart
+    on paper, nor a solid bar crossed by a gap or two)."""
+    return gaps >= DASH_GAPS and DASH_INK[0] <= share <= DASH_INK[1]
+
+
 def _bands(euclid: np.ndarray, near_radius: float, scale: int) -> list[tuple[int, np.ndarray]]:
     """Grid cell size and ``(K, K)`` pair mask of each distance band.
 

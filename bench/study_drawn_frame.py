@@ -1,0 +1,186 @@
+"""Is a dashed link the frame? The dash reading and the drawn-frame rule, measured.
+
+    python bench/study_drawn_frame.py [--count 48] [--probe data/probe-plot_dashed_frame] [--out FILE.jsonl]
+
+``linknet recognize`` moves a solution's drawn frame onto its dashed link where exactly one
+binary link is dashed (:func:`linknet.structure.optimize.drawn_frame`, the dashes read by
+:func:`linknet.vision.geodesic.segment_dashes`); the edges and the score stay, only the pivots
+change. Two parts:
+
+1. **The reading, on the training families only** (where its thresholds were chosen). ``count``
+   new four- and six-bars in turn over the training textbook families (seed 777, which no
+   training run draws), each drawn three ways: the frame dashed and no ground symbols, the frame
+   solid and no ground symbols, and the family's own look. Every true edge is read: how often a
+   dashed frame link reads dashed, and a solid link (frame or moving) does.
+2. **The ground decision on the true edges**: the same images, the probe set of
+   plotting-library renders with dashed frames (``--probe``, from ``python
+   bench/make_probe_set.py``; a family in no split) and ``../shared/realworld`` (report only):
+   the pivots right of the ground rule alone (the lowest qualifying set) and with the
+   drawn-frame rule, given every true edge: what a user gets once the edges are right.
+3. **The whole mechanism**, with the shipped textbook model, on the same sets: top-1 (edges
+   right), and among those the ground pivots right, without the rule and with it.
+"""
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+from tqdm import tqdm
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from linknet.data.datasets import split_subsets  # noqa: E402
+from linknet.data.labels import Label, load_dataset  # noqa: E402
+from linknet.data.render import render  # noqa: E402
+from linknet.data.render.styles import sample_style  # noqa: E402
+from linknet.evaluation.metrics import match_radius, scoring_truth, solution_correct  # noqa: E402
+from linknet.interface.recognize import load_default_model  # noqa: E402
+from linknet.mechanics.generator import random_mechanism  # noqa: E402
+from linknet.mechanics.linkage import Linkage  # noqa: E402
+from linknet.pipeline import candidates_from_pairs, model_stages, vision_stages, with_drawn_frames  # noqa: E402
+from linknet.structure.optimize import drawn_frame, infer_ground  # noqa: E402
+from linknet.vision.geodesic import dash_reader, is_dashed, segment_dashes  # noqa: E402
+from linknet.vision.prepare import prepare_image  # noqa: E402
+
+SELECTION_SEED = 777
+MECHANISMS = ("fourbar-crank-rocker", "fourbar-double-rocker", "watt1", "stephenson1")
+LOOKS = ("dashed", "solid", "own")
+
+
+def drawn(family: str, mechanism: str, look: str, k: int):
+    """One new image of a training family: ``(rgb, linkage, ground_ground_edges)``."""
+    rng = np.random.default_rng([SELECTION_SEED, 15, k])
+    mech = random_mechanism(rng, family=mechanism, partial_prob=0.0, extra_point_prob=0.0)
+    style = sample_style(family, rng)
+    if look != "own":
+        style = replace(style, ground="none", frame_link_prob=1.0, frame_dash_prob=float(look == "dashed"))
+    out = render(mech, style, rng)
+    return out.image, out.linkage, [tuple(e) for e in out.ground_ground_edges]
+
+
+def pivots_right(solution, truth, radius: float) -> bool:
+    """The solution's pivots are the true ones (each at its own true pivot within ``radius``)."""
+    lk, true = solution.linkage, truth.linkage
+    near = [int(np.argmin(np.linalg.norm(true.joints - lk.joints[g], axis=1))) for g in lk.ground]
+    far = [np.linalg.norm(true.joints[n] - lk.joints[g]) > radius for n, g in zip(near, lk.ground)]
+    return not any(far) and sorted(near) == sorted(true.ground)
+
+
+def recognize_both(stages, grey: np.ndarray, seed: int = 0):
+    """The top solution without the drawn-frame rule and with it (one search)."""
+    cands = stages.calibrate(candidates_from_pairs(*vision_stages(stages, grey)))
+    result = stages.optimize(cands, seed)
+    return result.solutions[:1], with_drawn_frames(result, grey).solutions[:1]
+
+
+def whole(stages, items, name: str) -> dict:
+    """Top-1 and pivots right among the top-1, without and with the rule, over ``items``:
+    ``(grey at working scale, label)``; coordinates in working pixels."""
+    row = {"set": name, "images": 0, "top1": 0, "pivots_before": 0, "pivots_after": 0, "changed": 0}
+    for grey, label in tqdm(items, desc=name, unit="image", disable=None):
+        truth = scoring_truth(label)
+        radius = match_radius(grey.shape[1], grey.shape[0])
+        before, after = recognize_both(stages, grey)
+        row["images"] += 1
+        if not before or not solution_correct(before[0].linkage, truth, radius):
+            continue
+        row["top1"] += 1
+        row["pivots_before"] += pivots_right(before[0], truth, radius)
+        row["pivots_after"] += pivots_right(after[0], truth, radius)
+        row["changed"] += tuple(before[0].linkage.ground) != tuple(after[0].linkage.ground)
+    return row
+
+
+def on_true_edges(items, name: str) -> dict:
+    """The ground decision alone, on the true edges: the pivots of the ground rule
+    (``mobility_search``, the lowest qualifying set, as the search takes among equals) without
+    and with the drawn-frame rule, against the true pivots."""
+    row = {"set": name, "images": 0, "drawn_frame": 0, "pivots_before": 0, "pivots_after": 0, "changed": 0}
+    for grey, label in items:
+        lk = label.linkage
+        dashed = dash_reader(grey)
+        before = Linkage(lk.joints, lk.edges, infer_ground(lk.joints, lk.edges, "mobility_search"))
+        after = drawn_frame(before, lambda i, j: dashed(lk.joints[i], lk.joints[j]))
+        row["images"] += 1
+        row["drawn_frame"] += any(set(b) <= set(lk.ground) for b in lk.bodies)
+        row["pivots_before"] += sorted(before.ground) == sorted(lk.ground)
+        row["pivots_after"] += sorted(after.ground) == sorted(lk.ground)
+        row["changed"] += sorted(before.ground) != sorted(after.ground)
+    return row
+
+
+def _working(image_path: Path, label: Label):
+    """A dataset image at working scale with its label mapped there."""
+    prep = prepare_image(image_path)
+    sx, sy = prep.scale
+    lk = label.linkage
+    joints = (lk.joints + 0.5) * np.array([sx, sy]) - 0.5
+    extra_points = (np.asarray(label.extra_points, np.float64).reshape(-1, 2) + 0.5) * np.array([sx, sy]) - 0.5
+    return prep.grey, replace(label, linkage=Linkage(joints, lk.edges, lk.ground), extra_points=extra_points)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    p.add_argument("--count", type=int, default=48, help="new images of each look")
+    p.add_argument("--probe", default=str(ROOT / "data" / "probe-plot_dashed_frame"))
+    p.add_argument("--realworld", default=str(ROOT.parent / "shared" / "realworld"))
+    p.add_argument("--out", default=None, help="append the rows to this JSONL file")
+    args = p.parse_args(argv)
+    train, _ = split_subsets("textbook")
+    rows = []
+    reads = {look: {"frame": [], "other": []} for look in LOOKS}
+    images = {look: [] for look in LOOKS}
+    for k in tqdm(range(args.count), desc="draw and read", unit="image", disable=None):
+        family, mechanism = train[k % len(train)], MECHANISMS[k % len(MECHANISMS)]
+        for look in LOOKS:
+            rgb, lk, frames = drawn(family, mechanism, look, k)
+            grey = prepare_image("drawn.png", data=_png(rgb)).grey
+            for e in lk.edges:
+                dashed = is_dashed(*segment_dashes(grey, lk.joints[e[0]], lk.joints[e[1]]))
+                reads[look]["frame" if tuple(e) in frames else "other"].append(dashed)
+            label = Label(image="drawn.png", width=rgb.shape[1], height=rgb.shape[0], linkage=lk,
+                          extra={"ground_ground_edges": [list(e) for e in frames]})
+            images[look].append((grey, label))
+    for look in LOOKS:
+        row = {"part": "reading", "look": look}
+        for kind in ("frame", "other"):
+            v = reads[look][kind]
+            row[f"{kind}_links"] = len(v)
+            row[f"{kind}_read_dashed"] = round(float(np.mean(v)), 3) if v else None
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    stages = model_stages(load_default_model("textbook"))
+    sets = [(f"training families, frame {look}", images[look]) for look in LOOKS]
+    for name, root in (("probe plot_dashed_frame", args.probe), ("real world (report only)", args.realworld)):
+        if Path(root).is_dir():
+            sets.append((name, [_working(s.image_path, s.label) for s in load_dataset(root)]))
+    for name, items in sets:
+        row = {"part": "ground on the true edges", **on_true_edges(items, name)}
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    for name, items in sets:
+        row = {"part": "whole mechanism", **whole(stages, items, name)}
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    if args.out:
+        with open(args.out, "a") as f:
+            for row in rows:
+                f.write(json.dumps(row) + "\n")
+    return 0
+
+
+def _png(rgb: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    Image.fromarray(rgb).save(buf, "PNG")
+    return buf.getvalue()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
