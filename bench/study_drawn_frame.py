@@ -44,7 +44,7 @@ from linknet.evaluation.metrics import match_radius, scoring_truth, solution_cor
 from linknet.interface.recognize import load_default_model  # noqa: E402
 from linknet.mechanics.generator import random_mechanism  # noqa: E402
 from linknet.mechanics.linkage import Linkage  # noqa: E402
-from linknet.pipeline import candidates_from_pairs, model_stages, vision_stages, with_drawn_frames  # noqa: E402
+from linknet.pipeline import candidates, optimize_candidates, with_drawn_frames  # noqa: E402
 from linknet.structure.optimize import drawn_frame, infer_ground  # noqa: E402
 from linknet.vision.geodesic import dash_reader, is_dashed, segment_dashes  # noqa: E402
 from linknet.vision.prepare import prepare_image  # noqa: E402
@@ -73,21 +73,20 @@ def pivots_right(solution, truth, radius: float) -> bool:
     return not any(far) and sorted(near) == sorted(true.ground)
 
 
-def recognize_both(stages, grey: np.ndarray, seed: int = 0):
+def recognize_both(model, grey: np.ndarray, seed: int = 0):
     """The top solution without the drawn-frame rule and with it (one search)."""
-    cands = stages.calibrate(candidates_from_pairs(*vision_stages(stages, grey)))
-    result = stages.optimize(cands, seed)
+    result = optimize_candidates(candidates(model, grey), model.config, seed)
     return result.solutions[:1], with_drawn_frames(result, grey).solutions[:1]
 
 
-def whole(stages, items, name: str) -> dict:
+def whole(model, items, name: str) -> dict:
     """Top-1 and pivots right among the top-1, without and with the rule, over ``items``:
     ``(grey at working scale, label)``; coordinates in working pixels."""
     row = {"set": name, "images": 0, "top1": 0, "pivots_before": 0, "pivots_after": 0, "changed": 0}
     for grey, label in tqdm(items, desc=name, unit="image", disable=None):
         truth = scoring_truth(label)
         radius = match_radius(grey.shape[1], grey.shape[0])
-        before, after = recognize_both(stages, grey)
+        before, after = recognize_both(model, grey)
         row["images"] += 1
         if not before or not solution_correct(before[0].linkage, truth, radius):
             continue
@@ -119,11 +118,10 @@ def on_true_edges(items, name: str) -> dict:
 def _working(image_path: Path, label: Label):
     """A dataset image at working scale with its label mapped there."""
     prep = prepare_image(image_path)
-    sx, sy = prep.scale
     lk = label.linkage
-    joints = (lk.joints + 0.5) * np.array([sx, sy]) - 0.5
-    extra_points = (np.asarray(label.extra_points, np.float64).reshape(-1, 2) + 0.5) * np.array([sx, sy]) - 0.5
-    return prep.grey, replace(label, linkage=Linkage(joints, lk.edges, lk.ground), extra_points=extra_points)
+    extra_points = prep.to_working(np.asarray(label.extra_points, np.float64).reshape(-1, 2))
+    return prep.grey, replace(label, linkage=Linkage(prep.to_working(lk.joints), lk.edges, lk.ground),
+                              extra_points=extra_points)
 
 
 def main(argv=None) -> int:
@@ -156,7 +154,7 @@ def main(argv=None) -> int:
             row[f"{kind}_read_dashed"] = round(float(np.mean(v)), 3) if v else None
         rows.append(row)
         print(json.dumps(row), flush=True)
-    stages = model_stages(load_default_model("textbook"))
+    model = load_default_model("textbook")
     sets = [(f"training families, frame {look}", images[look]) for look in LOOKS]
     for name, root in (("probe plot_dashed_frame", args.probe), ("real world (report only)", args.realworld)):
         if Path(root).is_dir():
@@ -166,7 +164,7 @@ def main(argv=None) -> int:
         rows.append(row)
         print(json.dumps(row), flush=True)
     for name, items in sets:
-        row = {"part": "whole mechanism", **whole(stages, items, name)}
+        row = {"part": "whole mechanism", **whole(model, items, name)}
         rows.append(row)
         print(json.dumps(row), flush=True)
     if args.out:
