@@ -1,6 +1,6 @@
 """Is a dashed link the frame? The dash reading and the drawn-frame rule, measured.
 
-    python bench/study_drawn_frame.py [--count 48] [--probe data/probe-plot_dashed_frame] [--out FILE.jsonl]
+    python bench/study_drawn_frame.py [--count 48] [--probability P] [--probe DIR] [--out FILE.jsonl]
 
 ``linknet recognize`` moves a solution's drawn frame onto its dashed link where exactly one
 binary link is dashed (:func:`linknet.structure.optimize.drawn_frame`, the dashes read by
@@ -17,8 +17,12 @@ change. Two parts:
    bench/make_probe_set.py``; a family in no split) and ``../shared/realworld`` (report only):
    the pivots right of the ground rule alone (the lowest qualifying set) and with the
    drawn-frame rule, given every true edge: what a user gets once the edges are right.
-3. **The whole mechanism**, with the shipped textbook model, on the same sets: top-1 (edges
-   right), and among those the ground pivots right, without the rule and with it.
+3. **The whole mechanism**, with the shipped textbook model, on the same sets: solvable, top-1
+   (edges right) and top-1 with the pivots right, of the pipeline without the drawing's frames
+   (g2's candidates alone, the lowest pivots) and as it is: a pair drawn dashed is a frame link
+   (:func:`linknet.pipeline.with_dashed_frames`, which the exact search takes only as the
+   frame; :data:`~linknet.pipeline.DASHED_EDGE_PROBABILITY` for a pair g2 left out), and the
+   frame moved onto a dashed link.
 """
 from __future__ import annotations
 
@@ -36,15 +40,23 @@ from tqdm import tqdm
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from linknet.data.datasets import split_subsets  # noqa: E402
+from linknet.config import Config  # noqa: E402
+from linknet.data.datasets import make_sample, split_subsets  # noqa: E402
 from linknet.data.labels import Label, load_dataset  # noqa: E402
 from linknet.data.render import render  # noqa: E402
 from linknet.data.render.styles import sample_style  # noqa: E402
-from linknet.evaluation.metrics import match_radius, scoring_truth, solution_correct  # noqa: E402
+from linknet.evaluation.metrics import match_radius, scoring_truth, solution_correct, solvable  # noqa: E402
 from linknet.interface.recognize import load_default_model  # noqa: E402
 from linknet.mechanics.generator import random_mechanism  # noqa: E402
 from linknet.mechanics.linkage import Linkage  # noqa: E402
-from linknet.pipeline import candidates, optimize_candidates, with_drawn_frames  # noqa: E402
+from linknet import pipeline  # noqa: E402
+from linknet.pipeline import (  # noqa: E402
+    candidates_from_pairs,
+    model_stages,
+    optimize_candidates,
+    recognize,
+    vision_stages,
+)
 from linknet.structure.optimize import drawn_frame, infer_ground  # noqa: E402
 from linknet.vision.geodesic import dash_reader, is_dashed, segment_dashes  # noqa: E402
 from linknet.vision.prepare import prepare_image  # noqa: E402
@@ -74,26 +86,28 @@ def pivots_right(solution, truth, radius: float) -> bool:
 
 
 def recognize_both(model, grey: np.ndarray, seed: int = 0):
-    """The top solution without the drawn-frame rule and with it (one search)."""
-    result = optimize_candidates(candidates(model, grey), model.config, seed)
-    return result.solutions[:1], with_drawn_frames(result, grey).solutions[:1]
+    """``(candidates, top solution)`` of the pipeline without the drawing's frames (g2's
+    candidates, the search, no dashes read) and of the pipeline as it is (:func:`recognize`:
+    dashed pairs as frame links, then the frame moved onto a dashed link)."""
+    stages = model_stages(model)
+    plain = stages.calibrate(candidates_from_pairs(*vision_stages(stages, grey)))
+    full = recognize(stages, grey, seed)
+    return (plain, optimize_candidates(plain, model.config, seed).solutions[:1]), (full.candidates, full.solutions[:1])
 
 
 def whole(model, items, name: str) -> dict:
-    """Top-1 and pivots right among the top-1, without and with the rule, over ``items``:
-    ``(grey at working scale, label)``; coordinates in working pixels."""
-    row = {"set": name, "images": 0, "top1": 0, "pivots_before": 0, "pivots_after": 0, "changed": 0}
+    """Solvable, top-1 and pivots right among the top-1 of the pipeline without the drawing's
+    frames and with them, over ``items``: ``(grey at working scale, label)``."""
+    row = {"set": name, "images": 0}
     for grey, label in tqdm(items, desc=name, unit="image", disable=None):
         truth = scoring_truth(label)
         radius = match_radius(grey.shape[1], grey.shape[0])
-        before, after = recognize_both(model, grey)
         row["images"] += 1
-        if not before or not solution_correct(before[0].linkage, truth, radius):
-            continue
-        row["top1"] += 1
-        row["pivots_before"] += pivots_right(before[0], truth, radius)
-        row["pivots_after"] += pivots_right(after[0], truth, radius)
-        row["changed"] += tuple(before[0].linkage.ground) != tuple(after[0].linkage.ground)
+        for how, (cands, top) in zip(("without", "with"), recognize_both(model, grey)):
+            right = bool(top) and solution_correct(top[0].linkage, truth, radius)
+            for key, value in ((f"solvable_{how}", solvable(cands, truth, radius)), (f"top1_{how}", right),
+                               (f"pivots_{how}", right and pivots_right(top[0], truth, radius))):
+                row[key] = row.get(key, 0) + int(value)
     return row
 
 
@@ -130,7 +144,15 @@ def main(argv=None) -> int:
     p.add_argument("--probe", default=str(ROOT / "data" / "probe-plot_dashed_frame"))
     p.add_argument("--realworld", default=str(ROOT.parent / "shared" / "realworld"))
     p.add_argument("--out", default=None, help="append the rows to this JSONL file")
+    p.add_argument("--probability", type=float, default=pipeline.DASHED_EDGE_PROBABILITY,
+                   help="the probability of a dashed pair g2 left out (default: the shipped one)")
+    p.add_argument("--split", choices=("textbook", "sketch"), default="textbook",
+                   help="sketch: new images of the training sketchers (their own look) with the shipped "
+                        "sketch model, where the dashes must not be read into pencil strokes")
     args = p.parse_args(argv)
+    pipeline.DASHED_EDGE_PROBABILITY = args.probability
+    if args.split == "sketch":
+        return sketch_rows(args)
     train, _ = split_subsets("textbook")
     rows = []
     reads = {look: {"frame": [], "other": []} for look in LOOKS}
@@ -164,14 +186,39 @@ def main(argv=None) -> int:
         rows.append(row)
         print(json.dumps(row), flush=True)
     for name, items in sets:
-        row = {"part": "whole mechanism", **whole(model, items, name)}
+        row = {"part": "whole mechanism", "probability": args.probability, **whole(model, items, name)}
         rows.append(row)
         print(json.dumps(row), flush=True)
-    if args.out:
-        with open(args.out, "a") as f:
+    _write(rows, args.out)
+    return 0
+
+
+def sketch_rows(args) -> int:
+    """``--split sketch``: the whole-mechanism rows on new images of the training sketchers."""
+    config = Config()
+    train, _ = split_subsets("sketch")
+    items = []
+    for k in range(args.count):
+        rendering, _ = make_sample("sketch", k, train[k % len(train)], config, SELECTION_SEED)
+        label = Label(image="drawn.png", width=config.generator.width, height=config.generator.height,
+                      linkage=rendering.linkage,
+                      extra={"ground_ground_edges": [list(e) for e in rendering.ground_ground_edges]})
+        items.append((prepare_image("drawn.png", data=_png(rendering.image)).grey, label))
+    name = "training sketchers, their own look"
+    rows = [{"part": "ground on the true edges", **on_true_edges(items, name)},
+            {"part": "whole mechanism", "probability": args.probability,
+             **whole(load_default_model("sketch"), items, name)}]
+    for row in rows:
+        print(json.dumps(row), flush=True)
+    _write(rows, args.out)
+    return 0
+
+
+def _write(rows, out) -> None:
+    if out:
+        with open(out, "a") as f:
             for row in rows:
                 f.write(json.dumps(row) + "\n")
-    return 0
 
 
 def _png(rgb: np.ndarray) -> bytes:

@@ -27,7 +27,9 @@ class Candidates:
 
     ``joint_probability`` ``(N,)`` and ``edge_probability`` ``(M,)``: the calibrated probability
     that each candidate is true (:mod:`linknet.calibration`), or None where no calibration is
-    known (candidates made by hand or by an uncalibrated model).
+    known (candidates made by hand or by an uncalibrated model). ``edge_frame`` ``(M,)`` bool,
+    or None: the edges drawn as a frame link is drawn (dashed, read from the image), which the
+    exact search takes only as the frame, never as a moving link.
     """
 
     joints: np.ndarray
@@ -36,6 +38,7 @@ class Candidates:
     edge_confidence: np.ndarray = field(default_factory=lambda: np.zeros(0))
     joint_probability: np.ndarray | None = None
     edge_probability: np.ndarray | None = None
+    edge_frame: np.ndarray | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "joints", np.asarray(self.joints, np.float64).reshape(-1, 2))
@@ -57,6 +60,11 @@ class Candidates:
                 raise ValueError("probabilities must lie strictly between 0 and 1")
             object.__setattr__(self, "joint_probability", jp)
             object.__setattr__(self, "edge_probability", ep)
+        if self.edge_frame is not None:
+            frame = np.asarray(self.edge_frame, bool).reshape(-1)
+            if len(frame) != len(self.edges):
+                raise ValueError("one frame flag per edge")
+            object.__setattr__(self, "edge_frame", frame)
         if len(self.edges) and (self.edges.min() < 0 or self.edges.max() >= len(self.joints)
                                 or np.any(self.edges[:, 0] >= self.edges[:, 1])):
             raise ValueError("edges must be (i, j) with i < j indexing the joints")
@@ -75,7 +83,8 @@ class Candidates:
         e = np.sort(e[ok], axis=1)
         jp, ep = (None, None) if self.joint_probability is None else (self.joint_probability[keep],
                                                                          self.edge_probability[ok])
-        return Candidates(self.joints[keep], self.joint_confidence[keep], e, self.edge_confidence[ok], jp, ep)
+        frame = None if self.edge_frame is None else self.edge_frame[ok]
+        return Candidates(self.joints[keep], self.joint_confidence[keep], e, self.edge_confidence[ok], jp, ep, frame)
 
     def scaled(self, sx: float, sy: float) -> "Candidates":
         return replace(self, joints=self.joints * [sx, sy])

@@ -40,7 +40,7 @@ from linknet.config import Config, config_from_dict, config_to_dict, missing_key
 from linknet.errors import LinknetError
 from linknet.fileio import atomic_write
 from linknet.mechanics.linkage import Linkage
-from linknet.structure.optimize import drawn_frame, optimize
+from linknet.structure.optimize import ENGINES, drawn_frame, optimize
 from linknet.vision.bodies import (
     BODY_METHODS,
     BodyDetector,
@@ -196,9 +196,52 @@ def vision_stages(stages: Stages, grey: np.ndarray) -> tuple[np.ndarray, np.ndar
 
 
 def candidates(model: Model, grey: np.ndarray) -> Candidates:
-    """g1, h1, g2, h2 on one grey working-scale image, with calibrated probabilities."""
+    """g1, h1, g2, h2 on one grey working-scale image, with calibrated probabilities (and the
+    dashed frame links, for an engine that takes them: :func:`with_dashed_frames`)."""
     stages = model_stages(model)
-    return stages.calibrate(candidates_from_pairs(*vision_stages(stages, grey)))
+    return drawn_evidence(stages, stages.calibrate(candidates_from_pairs(*vision_stages(stages, grey))), grey)
+
+
+#: The probability given to a pair of candidate joints drawn dashed that g2 did not connect
+#: (chosen on new images of the training families: ``python bench/study_drawn_frame.py``).
+DASHED_EDGE_PROBABILITY = 0.8
+
+
+def with_dashed_frames(cands: Candidates, grey: np.ndarray) -> Candidates:
+    """The candidates with the pairs drawn dashed as frame links (``edge_frame``).
+
+    A figure draws the frame between two pivots dashed, and g2, trained on solid bars, scores
+    such a pair low or not at all. Every pair of candidate joints is read
+    (:func:`~linknet.vision.geodesic.segment_dashes`): an edge read dashed is marked a frame link
+    (its probability raised to :data:`DASHED_EDGE_PROBABILITY`), and a pair read dashed that g2
+    left out joins as a frame edge of that probability (confidence 0). The exact search takes a
+    binary link so marked only as the frame. Without calibrated probabilities only the marks.
+    """
+    dashed = dash_reader(grey)
+    xy = cands.joints
+    have = {tuple(e) for e in cands.edges.tolist()}
+    marks = np.array([dashed(xy[i], xy[j]) for i, j in cands.edges.tolist()], bool).reshape(-1)
+    if cands.edge_probability is None:
+        return replace(cands, edge_frame=marks)
+    new = [(i, j) for i in range(cands.num_joints) for j in range(i + 1, cands.num_joints)
+           if (i, j) not in have and dashed(xy[i], xy[j])]
+    edges = np.concatenate([cands.edges, np.asarray(new, np.int64).reshape(-1, 2)])
+    order = np.lexsort((edges[:, 1], edges[:, 0]))
+    confidence = np.concatenate([cands.edge_confidence, np.zeros(len(new))])
+    p = DASHED_EDGE_PROBABILITY
+    probability = np.concatenate([np.where(marks, np.maximum(cands.edge_probability, p), cands.edge_probability),
+                                  np.full(len(new), p)])
+    frame = np.concatenate([marks, np.ones(len(new), bool)])
+    return replace(cands, edges=edges[order], edge_confidence=confidence[order],
+                   edge_probability=probability[order], edge_frame=frame[order])
+
+
+def drawn_evidence(stages, cands: Candidates, grey: np.ndarray) -> Candidates:
+    """:func:`with_dashed_frames` where the stages' engine takes drawn frames, else ``cands``."""
+    config = getattr(stages, "optimizer", None)
+    if config is None or not ENGINES.get(config.engine).drawn_frames:
+        return cands
+    return with_dashed_frames(cands, grey)
 
 
 def optimize_candidates(cands: Candidates, config: Config, seed: int = 0):
@@ -296,6 +339,7 @@ def recognize(stages: Model | Stages, grey: np.ndarray, seed: int = 0) -> Recogn
     calibrate = getattr(stages, "calibrate", None)
     if calibrate is not None:
         cands = calibrate(cands)
+    cands = drawn_evidence(stages, cands, grey)
     t1 = time.perf_counter()
     result = with_drawn_frames(stages.optimize(cands, seed), grey)
     t2 = time.perf_counter()

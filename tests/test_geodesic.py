@@ -182,8 +182,8 @@ def test_segment_ink_reads_the_straight_line_not_the_cheapest_path():
 
 
 def _lines(ink: int = 0, width: int = 2):
-    """Paper with a solid line, a dashed one (8 on, 5 off), a hatched strip and nothing: the
-    ends ``{name: (a, b)}`` of a segment along each."""
+    """Paper with a solid line, a dashed one (8 on, 5 off), a hatched strip, two wobbling strokes
+    and nothing: the ends ``{name: (a, b)}`` of a segment along each."""
     img = Image.new("L", (400, 300), 245)
     d = ImageDraw.Draw(img)
     d.line([(40, 50), (360, 50)], fill=ink, width=width)
@@ -192,8 +192,13 @@ def _lines(ink: int = 0, width: int = 2):
     d.rectangle([40, 190, 360, 230], outline=ink)
     for x in range(40, 360, 10):  # hatching: thin strokes across the strip's middle line
         d.line([(x, 230), (x + 40, 190)], fill=ink, width=1)
+    # two pencil strokes wobbling 4 px about the line, crossing each other (a sketched bar)
+    x = np.arange(40, 361)
+    for phase in (0.0, np.pi):
+        d.line(list(zip(x, 160 + 4.0 * np.sin(x / 9.0 + phase))), fill=ink, width=width)
     segments = {"solid": ((40, 50), (360, 50)), "dashed": ((40, 120), (360, 120)),
-                "hatched": ((40, 210), (360, 210)), "paper": ((40, 270), (360, 270))}
+                "hatched": ((40, 210), (360, 210)), "wobbling": ((40, 160), (360, 160)),
+                "paper": ((40, 270), (360, 270))}
     return np.asarray(img, np.float32) / 255.0, segments
 
 
@@ -201,9 +206,8 @@ def _lines(ink: int = 0, width: int = 2):
 def test_segment_dashes_tell_a_dashed_line(ink):
     grey, segments = _lines(ink)
     dashed = dash_reader(grey)
-    # read across, hatching is dashes too: drawn_frame reads binary links only, not plates
     assert {name: dashed(a, b) for name, (a, b) in segments.items()} == {
-        "solid": False, "dashed": True, "hatched": True, "paper": False}
+        "solid": False, "dashed": True, "hatched": False, "wobbling": False, "paper": False}
     gaps, share = segment_dashes(grey, *segments["dashed"])
     assert gaps >= 20 and 0.5 < share < 0.75  # 8 of every 13 pixels
     assert segment_dashes(grey, *segments["solid"]) == (0, 1.0)

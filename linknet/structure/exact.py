@@ -197,6 +197,9 @@ class ExactSearch:
         order = sorted(range(len(bodies)), key=lambda i: (max(rank[j] for j in bodies[i]), -best[i]))
         self.bodies = [bodies[i] for i in order]
         self.body_edges = [edges_of[i] for i in order]
+        # a binary link drawn as the frame is drawn (Candidates.edge_frame) is the frame or out
+        frame_edges = candidates.edge_frame if candidates.edge_frame is not None else np.zeros(self.m, bool)
+        self.frame_only = [len(es) == 1 and bool(frame_edges[es[0]]) for es in self.body_edges]
         self.evidence = [float(evidence[i]) for i in order]
         self.mask = [sum(1 << k for k in es) for es in self.body_edges]
         last = {j: b for b, body in enumerate(self.bodies) for j in body}
@@ -392,13 +395,14 @@ class ExactSearch:
                 joints_in = joints - self.body_value[b]
             edges_in = edges - self.steps_in[b]
             inside = touched | self.joint_mask[b]
-            for j in body:
-                counts[j] += 1
             chosen.append(b)
-            self._next(b, used | mask, inside, score + gain - self.body_prior, counts, moving + 1, frame, chosen,
-                       edges_in, joints_in)
-            for j in body:
-                counts[j] -= 1
+            if not self.frame_only[b]:
+                for j in body:
+                    counts[j] += 1
+                self._next(b, used | mask, inside, score + gain - self.body_prior, counts, moving + 1, frame, chosen,
+                           edges_in, joints_in)
+                for j in body:
+                    counts[j] -= 1
             if frame is None:
                 self._next(b, used | mask, inside, score + gain - self.frame_prior, counts, moving, body, chosen,
                            edges_in, joints_in)
@@ -659,4 +663,4 @@ def edge_solution(problem: StructureProblem, present: np.ndarray, ground, feasib
     return Solution(Linkage(joints, edges, pivots), tuple(int(k) for k in keep), feasible, objectives_dict(f))
 
 
-ENGINES.register("exact", Engine(exact_optimize, direct=True))
+ENGINES.register("exact", Engine(exact_optimize, direct=True, drawn_frames=True))

@@ -558,10 +558,13 @@ class Engine:
     """A structure search. A population engine (``direct`` False) runs a batch of independent
     NSGA-II runs, ``run(problem, params, seeds) -> [FinalPopulation]``, and :func:`optimize` orders
     their fronts; a direct engine is the whole stage, ``run(candidates, config, seed) ->
-    OptimizationResult`` (the exact search of :mod:`linknet.structure.exact`)."""
+    OptimizationResult`` (the exact search of :mod:`linknet.structure.exact`). ``drawn_frames``:
+    it takes the pairs drawn dashed as frame links (``Candidates.edge_frame``), so the pipeline
+    reads them from the image for it (:func:`linknet.pipeline.with_dashed_frames`)."""
 
     run: Callable
     direct: bool = False
+    drawn_frames: bool = False
 
 
 ENGINES: Registry[Engine] = Registry("optimizer engine")

@@ -301,17 +301,20 @@ DASH_GAPS = 3
 DASH_INK = (0.3, 0.9)
 
 
-def segment_dashes(grey: np.ndarray, a, b, *, width: float = 2.0, end: float | None = None) -> tuple[int, float]:
+def segment_dashes(grey: np.ndarray, a, b, *, width: float = 5.0, end: float | None = None) -> tuple[int, float]:
     """How the straight segment from ``a`` to ``b`` (``(x, y)``) is drawn: ``(gaps, ink share)``.
 
     The segment is read every pixel, each sample the darkest of the cost image (as
-    :func:`geodesic_features` makes it) within ``width`` pixels across the line, leaving out
-    ``end`` at each end (the pin markers; default 1 % of the diagonal). A sample is ink where it
-    is darker than halfway from the segment's darkest (its 5th percentile) to paper, so a light
-    or thin dashed line reads as well as a black one; a segment with nothing darker than 0.85
-    of paper on it is paper. ``gaps``: the runs of paper of two or more samples with ink on both
-    sides. A solid line has none and a share near 1; a dashed one several and a share between;
-    paper, or a hollow bar's middle, no ink. :func:`is_dashed` reads the pair.
+    :func:`geodesic_features` makes it) within 2 pixels across the line (``width / 2.5``),
+    leaving out ``end`` at each end (the pin markers; default 1 % of the diagonal). A sample is
+    ink where it is darker than halfway from the segment's darkest (its 5th percentile) to
+    paper, so a light or thin dashed line reads as well as a black one; a segment with nothing
+    darker than 0.85 of paper on it is paper. ``gaps``: the runs of paper of two or more samples
+    with ink on both sides that are paper across the whole corridor, ``width`` pixels either
+    side, at their middle (a pencil stroke that wobbles, or two strokes side by side, leave the
+    line's middle but not the corridor). A solid line has none and a share near 1; a dashed one
+    several and a share between; paper, or a hollow bar's middle, no ink. :func:`is_dashed`
+    reads the pair.
     """
     return _dashes(_cost_image(grey, INTENSITY_FLOOR, True), a, b, width, end)
 
@@ -323,7 +326,7 @@ def dash_reader(grey: np.ndarray, **options):
     return lambda a, b: is_dashed(*_dashes(cost, a, b, **options))
 
 
-def _dashes(cost: np.ndarray, a, b, width: float = 2.0, end: float | None = None) -> tuple[int, float]:
+def _dashes(cost: np.ndarray, a, b, width: float = 5.0, end: float | None = None) -> tuple[int, float]:
     a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
     length = float(np.linalg.norm(b - a))
     end = 0.01 * math.hypot(*cost.shape) if end is None else float(end)
@@ -334,15 +337,22 @@ def _dashes(cost: np.ndarray, a, b, width: float = 2.0, end: float | None = None
     offsets = np.arange(-width, width + 0.5, 1.0)
     pts = a + t[:, None, None] * u + offsets[None, :, None] * np.array([-u[1], u[0]])  # (T, O, 2)
     values = ndimage.map_coordinates(cost, [pts[..., 1].ravel(), pts[..., 0].ravel()], order=1, mode="nearest")
-    darkest = values.reshape(len(t), len(offsets)).min(axis=1)
+    values = values.reshape(len(t), len(offsets))
+    narrow = np.abs(offsets) <= width / 2.5  # the middle of the corridor
+    darkest, wide = values[:, narrow].min(axis=1), values.min(axis=1)
     low = float(np.percentile(darkest, 5))
     if low > 0.85:
         return 0, 0.0
-    on = darkest < (low + 1.0) / 2
+    level = (low + 1.0) / 2
+    on, near = darkest < level, wide < level
     first, last = np.flatnonzero(on)[[0, -1]]
-    # runs of paper between ink: where the samples switch from ink to paper and back
-    switches = np.flatnonzero(np.diff(on[first:last + 1].astype(np.int8)))
-    gaps = int(np.sum((switches[1::2] - switches[::2]) >= 2)) if len(switches) >= 2 else 0
+    # runs of paper between ink (where the samples switch from ink to paper and back) that
+    # stay paper across the whole corridor at their middle: a wobbling stroke or two strokes
+    # drawn side by side leave the middle now and then, but not the corridor
+    switches = np.flatnonzero(np.diff(on[first:last + 1].astype(np.int8))) + first
+    starts, ends = switches[::2] + 1, switches[1::2] + 1
+    starts = starts[:len(ends)]
+    gaps = int(np.sum(((ends - starts) >= 2) & ~near[(starts + ends) // 2]))
     return gaps, float(on.mean())
 
 
