@@ -103,6 +103,8 @@ def brute_force(search: ExactSearch, k: int):
             if not ok:
                 continue
             for frame in (None,) + chosen:
+                if any(search.frame_only[b] for b in chosen if b != frame):
+                    continue  # a link drawn as the frame is drawn is the frame or out
                 counts = [0] * search.n
                 for b in chosen:
                     if search.bodies[b] != (search.bodies[frame] if frame is not None else None):
@@ -129,6 +131,39 @@ def test_branch_and_bound_equals_brute_force(seed):
     slow = brute_force(ExactSearch(c), 5)
     assert [h.log_posterior for h in fast] == pytest.approx([h.log_posterior for h in slow])
     assert [h.edge_present.tolist() for h in fast] == [h.edge_present.tolist() for h in slow]
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_branch_and_bound_equals_brute_force_with_drawn_frame_links(seed):
+    rng = np.random.default_rng(10 + seed)
+    c, _ = noisy_candidates([four_bar, watt_six_bar][seed % 2](), rng, false_joints=1)
+    c = Candidates(c.joints, c.joint_confidence, c.edges, c.edge_confidence,
+                   rng.uniform(0.05, 0.95, c.num_joints), rng.uniform(0.05, 0.95, len(c.edges)),
+                   rng.random(len(c.edges)) < 0.3)
+    fast = ExactSearch(c).solve(5)
+    slow = brute_force(ExactSearch(c), 5)
+    assert [h.log_posterior for h in fast] == pytest.approx([h.log_posterior for h in slow])
+    assert [h.edge_present.tolist() for h in fast] == [h.edge_present.tolist() for h in slow]
+
+
+def test_a_link_drawn_as_the_frame_is_never_a_moving_link():
+    # a four-bar whose rocker (2, 3) is weak: without the drawing's word the most probable
+    # mechanism is the chain 3-0-1-2 with the frame link (0, 3) taken for its crank
+    lk = four_bar()  # pivots 0 and 3; links (0, 1), (1, 2), (2, 3)
+    edges = [(0, 1), (0, 3), (1, 2), (2, 3)]
+    p = np.array([0.9, 0.9, 0.9, 0.45])
+    jp = np.full(4, 0.9)
+    plain = Candidates(lk.joints, jp, edges, p, jp, p)
+    assert candidate_edges(exact_optimize(plain, EXACT).solutions[0]) == frozenset({(0, 1), (0, 3), (1, 2)})
+    drawn = Candidates(lk.joints, jp, edges, p, jp, p, np.array([False, True, False, False]))
+    res = exact_optimize(drawn, EXACT)
+    top = res.solutions[0]
+    assert candidate_edges(top) == frozenset(edges)
+    assert {top.candidate_joints[g] for g in top.linkage.ground} == {0, 3}
+    for s in res.solutions:  # wherever (0, 3) is taken, it is the frame
+        if (0, 3) in candidate_edges(s):
+            assert {0, 3} <= {s.candidate_joints[g] for g in s.linkage.ground}
+    assert drawn.subset([0, 3, 2]).edge_frame.tolist() == [True, False]
 
 
 def test_without_a_valid_mechanism_the_answer_is_the_evidence():

@@ -14,7 +14,15 @@ from linknet.data.labels import load_dataset, write_label
 from linknet.errors import LinknetError
 from linknet.fileio import load_grey, read_json
 from linknet.interface.cli import main as cli_main
-from linknet.pipeline import CHECKPOINT_VERSION, Model, load_model, save_model, train
+from linknet.pipeline import (
+    CHECKPOINT_VERSION,
+    DASHED_EDGE_PROBABILITY,
+    Model,
+    load_model,
+    save_model,
+    train,
+    with_dashed_frames,
+)
 from linknet.vision.bodies import BodyDetector
 from linknet.vision.joints import build_joint_detector
 
@@ -152,3 +160,24 @@ def test_recognition_maps_pixel_centres_onto_pixel_centres():
     np.testing.assert_array_equal(same.solutions[0].linkage.joints, sol.linkage.joints)
     data = half.to_json("x.png", 8, 4, runs=True)
     assert data["working_size"] == [4, 2] and data["runs"][0]["solutions"][0]["joints"] == expected
+
+
+def test_pairs_drawn_dashed_become_frame_links():
+    from test_geodesic import _lines
+
+    grey, segments = _lines()
+    joints = np.array([*segments["solid"], *segments["dashed"]], np.float64)  # 0-1 solid, 2-3 dashed
+    c = Candidates(joints, np.ones(4), [(0, 1)], [0.5], np.full(4, 0.9), [0.7])
+    out = with_dashed_frames(c, grey)
+    assert out.edges.tolist() == [[0, 1], [2, 3]]  # g2 left out the dashed pair: it joins
+    assert out.edge_frame.tolist() == [False, True]
+    assert out.edge_probability.tolist() == [0.7, DASHED_EDGE_PROBABILITY]
+    assert out.edge_confidence.tolist() == [0.5, 0.0]
+    # g2's own edge drawn dashed is marked, its probability raised to the dashed pairs'
+    c = Candidates(joints, np.ones(4), [(0, 1), (2, 3)], [0.5, -0.2], np.full(4, 0.9), [0.7, 0.3])
+    out = with_dashed_frames(c, grey)
+    assert out.edge_frame.tolist() == [False, True] and out.edge_probability[1] == DASHED_EDGE_PROBABILITY
+    # without calibrated probabilities, only the marks
+    c = Candidates(joints, np.ones(4), [(0, 1), (2, 3)], [0.5, -0.2])
+    out = with_dashed_frames(c, grey)
+    assert out.edges.tolist() == [[0, 1], [2, 3]] and out.edge_frame.tolist() == [False, True]
