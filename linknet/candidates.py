@@ -28,7 +28,7 @@ class Candidates:
     ``joint_probability`` ``(N,)`` and ``edge_probability`` ``(M,)``: the calibrated probability
     that each candidate is true (:mod:`linknet.calibration`), or None where no calibration is
     known (candidates made by hand or by an uncalibrated model). ``edge_frame`` ``(M,)`` bool,
-    or None: the edges drawn as a frame link is drawn (dashed, read from the image), which the
+    or None: the edges drawn the way a frame link is (dashed, read from the image), which the
     exact search takes only as the frame, never as a moving link.
     """
 

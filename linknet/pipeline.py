@@ -207,8 +207,9 @@ def candidates(model: Model, grey: np.ndarray) -> Candidates:
 DASHED_EDGE_PROBABILITY = 0.8
 
 
-def with_dashed_frames(cands: Candidates, grey: np.ndarray) -> Candidates:
-    """The candidates with the pairs drawn dashed as frame links (``edge_frame``).
+def with_dashed_frames(cands: Candidates, grey: np.ndarray, dashed=None) -> Candidates:
+    """The candidates with the pairs drawn dashed as frame links (``edge_frame``); ``dashed``:
+    a :func:`~linknet.vision.geodesic.dash_reader` of ``grey`` (made here where None).
 
     A figure draws the frame between two pivots dashed, and g2, trained on solid bars, scores
     such a pair low or not at all. Every pair of candidate joints is read
@@ -217,7 +218,7 @@ def with_dashed_frames(cands: Candidates, grey: np.ndarray) -> Candidates:
     left out joins as a frame edge of that probability (confidence 0). The exact search takes a
     binary link so marked only as the frame. Without calibrated probabilities only the marks.
     """
-    dashed = dash_reader(grey)
+    dashed = dashed or dash_reader(grey)
     xy = cands.joints
     have = {tuple(e) for e in cands.edges.tolist()}
     marks = np.array([dashed(xy[i], xy[j]) for i, j in cands.edges.tolist()], bool).reshape(-1)
@@ -236,12 +237,12 @@ def with_dashed_frames(cands: Candidates, grey: np.ndarray) -> Candidates:
                    edge_probability=probability[order], edge_frame=frame[order])
 
 
-def drawn_evidence(stages, cands: Candidates, grey: np.ndarray) -> Candidates:
+def drawn_evidence(stages, cands: Candidates, grey: np.ndarray, dashed=None) -> Candidates:
     """:func:`with_dashed_frames` where the stages' engine takes drawn frames, else ``cands``."""
     config = getattr(stages, "optimizer", None)
     if config is None or not ENGINES.get(config.engine).drawn_frames:
         return cands
-    return with_dashed_frames(cands, grey)
+    return with_dashed_frames(cands, grey, dashed)
 
 
 def optimize_candidates(cands: Candidates, config: Config, seed: int = 0):
@@ -311,10 +312,11 @@ def candidates_to_input(cands: Candidates, scale) -> Candidates:
     return replace(cands, joints=working_to_input(cands.joints, sx, sy))
 
 
-def with_drawn_frames(result, grey: np.ndarray):
+def with_drawn_frames(result, grey: np.ndarray, dashed=None):
     """h3's result with each solution's frame on its dashed link, where the drawing has one
-    (:func:`~linknet.structure.optimize.drawn_frame`; the same edges and score, other pivots)."""
-    dashed = dash_reader(grey)
+    (:func:`~linknet.structure.optimize.drawn_frame`; the same edges and score, other pivots);
+    ``dashed`` as :func:`with_dashed_frames` takes it."""
+    dashed = dashed or dash_reader(grey)
 
     def solution(s: Solution) -> Solution:
         lk = s.linkage
@@ -339,9 +341,10 @@ def recognize(stages: Model | Stages, grey: np.ndarray, seed: int = 0) -> Recogn
     calibrate = getattr(stages, "calibrate", None)
     if calibrate is not None:
         cands = calibrate(cands)
-    cands = drawn_evidence(stages, cands, grey)
+    dashed = dash_reader(grey)  # the dashes, read for the candidates and for the pivots
+    cands = drawn_evidence(stages, cands, grey, dashed)
     t1 = time.perf_counter()
-    result = with_drawn_frames(stages.optimize(cands, seed), grey)
+    result = with_drawn_frames(stages.optimize(cands, seed), grey, dashed)
     t2 = time.perf_counter()
     return Recognition(xy, conf, pairs, pconf, cands, result, (int(grey.shape[1]), int(grey.shape[0])),
                        {"detection": t1 - t0, "optimization": t2 - t1})
