@@ -277,3 +277,21 @@ def test_without_the_web_extra_serve_says_so_in_one_line(monkeypatch, capsys):
     assert main(["serve", "--port", "8124"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("linknet: error: linknet serve needs the web extra") and "\n" not in err
+
+
+def test_a_link_read_dashed_stays_a_frame_link_for_the_re_solve(tmp_path):
+    # the recognizer marks pairs drawn dashed (Candidates.edge_frame); a correction's re-solve
+    # must take them the same way, so the state keeps the mark (a user's own connection is free)
+    from linknet.candidates import Candidates
+
+    joints = [[100.0, 300.0], [140.0, 200.0], [300.0, 180.0], [320.0, 320.0]]
+    edges = [(0, 1), (0, 3), (1, 2), (2, 3)]
+    cands = Candidates(joints, np.ones(4), edges, np.ones(4), np.full(4, 0.9), np.full(4, 0.8),
+                       [False, True, False, False])
+    state = {"ground": {}}
+    web_session._set_candidates(state, cands)
+    session = web_session.Session(tmp_path, state, None)
+    again, _, _ = session.candidates()
+    assert again.edge_frame.tolist() == [False, True, False, False]
+    state["edges"][1]["user"] = True
+    assert session.candidates()[0].edge_frame.tolist() == [False, False, False, False]

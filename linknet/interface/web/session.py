@@ -82,7 +82,7 @@ class Session:
     ``state`` (what ``state.json`` holds): ``name``, ``width``, ``height``, ``image_file`` (the
     upload, or None for a JSON without its image), ``joints`` (``x, y, confidence, probability,
     user, moved, kept, deleted``), ``edges`` (``i, j`` session joint ids, ``confidence,
-    probability, user, deleted``), ``ground`` (joint id -> marked or unmarked), ``steps`` (the
+    probability, user, deleted, frame``: ``frame`` read dashed, taken only as the frame), ``ground`` (joint id -> marked or unmarked), ``steps`` (the
     corrections taken), ``history`` (snapshots for undo), ``truth`` (a SPEC label or None),
     ``min_steps`` (the metric's minimum for the first top answer), ``solutions`` (the current
     answers, ``candidate_joints`` in session joint ids).
@@ -397,7 +397,8 @@ class Session:
         cands = Candidates([[js[k]["x"], js[k]["y"]] for k in alive], [js[k]["confidence"] for k in alive],
                            [(index[e["i"]], index[e["j"]]) for e in edges], [e["confidence"] for e in edges],
                            [js[k]["probability"] for k in alive] if calibrated else None,
-                           [e["probability"] for e in edges] if calibrated else None)
+                           [e["probability"] for e in edges] if calibrated else None,
+                           [e.get("frame", False) and not e["user"] for e in edges])
         held = Held(joints=frozenset(index[k] for k in alive if js[k]["user"] or js[k]["moved"] or js[k]["kept"]),
                     edges=frozenset((index[e["i"]], index[e["j"]]) for e in edges if e["user"]),
                     ground=frozenset(index[int(k)] for k, v in s["ground"].items() if v and int(k) in index),
@@ -582,8 +583,11 @@ def _set_candidates(state: dict, cands: Candidates) -> None:
     state["joints"] = [{"x": float(x), "y": float(y), "confidence": float(c),
                         "probability": None if jp is None else float(jp[k]), "user": False, "moved": False,
                         "kept": False, "deleted": False} for k, ((x, y), c) in enumerate(zip(cands.joints, cands.joint_confidence))]
+    frame = cands.edge_frame
+    # "frame": drawn dashed, so the re-solve takes it only as the frame, as the recognizer did
     state["edges"] = [{"i": int(i), "j": int(j), "confidence": float(c),
-                       "probability": None if ep is None else float(ep[k]), "user": False, "deleted": False}
+                       "probability": None if ep is None else float(ep[k]), "user": False, "deleted": False,
+                       "frame": bool(frame is not None and frame[k])}
                       for k, ((i, j), c) in enumerate(zip(cands.edges, cands.edge_confidence))]
 
 
