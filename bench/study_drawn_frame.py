@@ -1,6 +1,6 @@
 """Is a dashed link the frame? The dash reading and the drawn-frame rule, measured.
 
-    python bench/study_drawn_frame.py [--count 48] [--probability P] [--probe DIR] [--out FILE.jsonl]
+    python bench/study_drawn_frame.py [--count 48] [--probability P] [--crossed C] [--probe DIR] [--out FILE.jsonl]
 
 ``linknet recognize`` moves a solution's drawn frame onto its dashed link where exactly one
 binary link is dashed (:func:`linknet.structure.optimize.drawn_frame`, the dashes read by
@@ -18,7 +18,8 @@ change. Two parts:
    the pivots right of the ground rule alone (the lowest qualifying set) and with the
    drawn-frame rule, given every true edge: what a user gets once the edges are right.
 3. **The whole mechanism**, with the shipped textbook model, on the same sets: solvable, top-1
-   (edges right) and top-1 with the pivots right, of the pipeline without the drawing's frames
+   (edges right) and top-1 with the pivots right, and the candidate pairs read dashed by what
+   they are (the drawn frame, another true edge, neither), of the pipeline without the drawing's frames
    (g2's candidates alone, the lowest pivots) and as it is: a pair drawn dashed is a frame link
    (:func:`linknet.pipeline.with_dashed_frames`, which the exact search takes only as the
    frame; :data:`~linknet.pipeline.DASHED_EDGE_PROBABILITY` for a pair g2 left out), and the
@@ -45,11 +46,18 @@ from linknet.data.datasets import make_sample, split_subsets  # noqa: E402
 from linknet.data.labels import Label, load_dataset  # noqa: E402
 from linknet.data.render import render  # noqa: E402
 from linknet.data.render.styles import sample_style  # noqa: E402
-from linknet.evaluation.metrics import match_radius, scoring_truth, solution_correct, solvable  # noqa: E402
+from linknet.evaluation.metrics import (  # noqa: E402
+    match_joints,
+    match_radius,
+    scoring_truth,
+    solution_correct,
+    solvable,
+)
 from linknet.interface.recognize import load_default_model  # noqa: E402
 from linknet.mechanics.generator import random_mechanism  # noqa: E402
 from linknet.mechanics.linkage import Linkage  # noqa: E402
 from linknet import pipeline  # noqa: E402
+from linknet.vision import geodesic  # noqa: E402
 from linknet.pipeline import (  # noqa: E402
     candidates_from_pairs,
     model_stages,
@@ -108,7 +116,25 @@ def whole(model, items, name: str) -> dict:
             for key, value in ((f"solvable_{how}", solvable(cands, truth, radius)), (f"top1_{how}", right),
                                (f"pivots_{how}", right and pivots_right(top[0], truth, radius))):
                 row[key] = row.get(key, 0) + int(value)
+        for kind, count in dashed_pairs(cands, label, truth, radius).items():
+            row[f"dashed_pairs_{kind}"] = row.get(f"dashed_pairs_{kind}", 0) + count
     return row
+
+
+def dashed_pairs(cands, label, truth, radius: float) -> dict:
+    """The candidate pairs read dashed (``edge_frame``), by what they are: the drawn frame link,
+    another true edge, or neither (a false joint's, or a grid, hatching or plate read across)."""
+    out = {"frame": 0, "edge": 0, "false": 0}
+    if cands.edge_frame is None:
+        return out
+    to_true = match_joints(cands.joints, cands.joint_confidence, truth.linkage.joints, radius,
+                           truth.ignore_xy).pred_to_true
+    true = {tuple(e) for e in truth.linkage.edges}
+    frames = {tuple(sorted(e)) for e in (label.extra or {}).get("ground_ground_edges", [])}
+    for i, j in cands.edges[cands.edge_frame].tolist():
+        a, b = sorted((int(to_true[i]), int(to_true[j])))
+        out["false" if a < 0 or (a, b) not in true else "frame" if (a, b) in frames else "edge"] += 1
+    return out
 
 
 def on_true_edges(items, name: str) -> dict:
@@ -149,8 +175,12 @@ def main(argv=None) -> int:
     p.add_argument("--split", choices=("textbook", "sketch"), default="textbook",
                    help="sketch: new images of the training sketchers (their own look) with the shipped "
                         "sketch model, where the dashes must not be read into pencil strokes")
+    p.add_argument("--crossed", type=float, default=geodesic.DASH_CROSSED,
+                   help="the most share of a dashed segment's runs of ink that may be crossing strokes "
+                        "(default: the shipped one; 1: the reading before that test)")
     args = p.parse_args(argv)
     pipeline.DASHED_EDGE_PROBABILITY = args.probability
+    geodesic.DASH_CROSSED = args.crossed
     if args.split == "sketch":
         return sketch_rows(args)
     train, _ = split_subsets("textbook")
@@ -186,7 +216,8 @@ def main(argv=None) -> int:
         rows.append(row)
         print(json.dumps(row), flush=True)
     for name, items in sets:
-        row = {"part": "whole mechanism", "probability": args.probability, **whole(model, items, name)}
+        row = {"part": "whole mechanism", "probability": args.probability, "crossed": args.crossed,
+               **whole(model, items, name)}
         rows.append(row)
         print(json.dumps(row), flush=True)
     _write(rows, args.out)
@@ -206,7 +237,7 @@ def sketch_rows(args) -> int:
         items.append((prepare_image("drawn.png", data=_png(rendering.image)).grey, label))
     name = "training sketchers, their own look"
     rows = [{"part": "ground on the true edges", **on_true_edges(items, name)},
-            {"part": "whole mechanism", "probability": args.probability,
+            {"part": "whole mechanism", "probability": args.probability, "crossed": args.crossed,
              **whole(load_default_model("sketch"), items, name)}]
     for row in rows:
         print(json.dumps(row), flush=True)

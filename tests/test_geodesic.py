@@ -182,8 +182,8 @@ def test_segment_ink_reads_the_straight_line_not_the_cheapest_path():
 
 
 def _lines(ink: int = 0, width: int = 2):
-    """Paper with a solid line, a dashed one (8 on, 5 off), a hatched strip, two wobbling strokes
-    and nothing: the ends ``{name: (a, b)}`` of a segment along each."""
+    """Paper with a solid line, a dashed one (8 on, 5 off), a hatched strip, two wobbling strokes,
+    a grid of strokes across a line and nothing: the ends ``{name: (a, b)}`` of a segment along each."""
     img = Image.new("L", (400, 300), 245)
     d = ImageDraw.Draw(img)
     d.line([(40, 50), (360, 50)], fill=ink, width=width)
@@ -192,13 +192,15 @@ def _lines(ink: int = 0, width: int = 2):
     d.rectangle([40, 190, 360, 230], outline=ink)
     for x in range(40, 360, 10):  # hatching: thin strokes across the strip's middle line
         d.line([(x, 230), (x + 40, 190)], fill=ink, width=1)
+    for x in range(40, 360, 10):  # a grid: strokes 4 px wide across the line y = 255, 10 px apart
+        d.line([(x, 240), (x, 270)], fill=ink, width=4)
     # two pencil strokes wobbling 4 px about the line, crossing each other (a sketched bar)
     x = np.arange(40, 361)
     for phase in (0.0, np.pi):
         d.line(list(zip(x, 160 + 4.0 * np.sin(x / 9.0 + phase))), fill=ink, width=width)
     segments = {"solid": ((40, 50), (360, 50)), "dashed": ((40, 120), (360, 120)),
                 "hatched": ((40, 210), (360, 210)), "wobbling": ((40, 160), (360, 160)),
-                "paper": ((40, 270), (360, 270))}
+                "grid": ((40, 255), (360, 255)), "paper": ((40, 285), (360, 285))}
     return np.asarray(img, np.float32) / 255.0, segments
 
 
@@ -207,8 +209,11 @@ def test_segment_dashes_tell_a_dashed_line(ink):
     grey, segments = _lines(ink)
     dashed = dash_reader(grey)
     assert {name: dashed(a, b) for name, (a, b) in segments.items()} == {
-        "solid": False, "dashed": True, "hatched": False, "wobbling": False, "paper": False}
-    gaps, share = segment_dashes(grey, *segments["dashed"])
-    assert gaps >= 20 and 0.5 < share < 0.75  # 8 of every 13 pixels
-    assert segment_dashes(grey, *segments["solid"]) == (0, 1.0)
-    assert segment_dashes(grey, *segments["paper"]) == (0, 0.0)
+        "solid": False, "dashed": True, "hatched": False, "wobbling": False, "grid": False, "paper": False}
+    gaps, share, crossed = segment_dashes(grey, *segments["dashed"])
+    assert gaps >= 20 and 0.5 < share < 0.75 and crossed == 0  # 8 of every 13 pixels
+    assert segment_dashes(grey, *segments["solid"]) == (0, 1.0, 0.0)
+    assert segment_dashes(grey, *segments["paper"]) == (0, 0.0, 0.0)
+    # the grid passes as dashes but for its strokes, every one of which crosses the line
+    gaps, share, crossed = segment_dashes(grey, *segments["grid"])
+    assert gaps >= 20 and 0.3 < share < 0.6 and crossed == 1.0

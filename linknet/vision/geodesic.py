@@ -57,6 +57,7 @@ to 1e-9.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from scipy import ndimage
@@ -295,14 +296,30 @@ def segment_ink(grey: np.ndarray, joints: np.ndarray, *, radius: float | None = 
 
 
 #: :func:`is_dashed`: a segment is drawn dashed where at least this many gaps of paper, each
-#: bounded by ink, interrupt it and ink covers a share of it within these bounds (chosen on the
-#: training families: ``python bench/study_drawn_frame.py``).
+#: bounded by ink, interrupt it, ink covers a share of it within these bounds, and at most this
+#: share of its runs of ink are strokes crossing it (chosen on the training families: ``python
+#: bench/study_drawn_frame.py``).
 DASH_GAPS = 3
 DASH_INK = (0.3, 0.9)
+DASH_CROSSED = 1 / 3
 
 
-def segment_dashes(grey: np.ndarray, a, b, *, width: float = 5.0, end: float | None = None) -> tuple[int, float]:
-    """How the straight segment from ``a`` to ``b`` (``(x, y)``) is drawn: ``(gaps, ink share)``.
+class DashReading(NamedTuple):
+    """How a straight segment is drawn (:func:`segment_dashes`).
+
+    ``gaps``: runs of paper between ink; ``share``: the share of the segment in ink;
+    ``crossed``: the share of its runs of ink that are strokes crossing it (ink beyond the
+    corridor on both sides), read only where the gaps and the share could be a dashed line's
+    (0 otherwise).
+    """
+
+    gaps: int
+    share: float
+    crossed: float = 0.0
+
+
+def segment_dashes(grey: np.ndarray, a, b, *, width: float = 5.0, end: float | None = None) -> DashReading:
+    """How the straight segment from ``a`` to ``b`` (``(x, y)``) is drawn: a :class:`DashReading`.
 
     The segment is read every pixel, each sample the darkest of the cost image (as
     :func:`geodesic_features` makes it) within 2 pixels across the line (``width / 2.5``),
@@ -312,9 +329,14 @@ def segment_dashes(grey: np.ndarray, a, b, *, width: float = 5.0, end: float | N
     darker than 0.85 of paper on it is paper. ``gaps``: the runs of paper of two or more samples
     with ink on both sides that are paper across the whole corridor, ``width`` pixels either
     side, at their middle (a pencil stroke that wobbles, or two strokes side by side, leave the
-    line's middle but not the corridor). A solid line has none and a share near 1; a dashed one
-    several and a share between; paper, or a hollow bar's middle, no ink. :func:`is_dashed`
-    reads the pair.
+    line's middle but not the corridor). ``crossed`` (read where the gaps and the share pass
+    :func:`is_dashed`, else 0): the share of the runs of ink that have ink beyond the corridor
+    (``width`` to ``2 width`` pixels out) on both sides, within ``width`` pixels along the line
+    of the run: a stroke crossing the segment (hatching, a grid line, a plate's outline) and
+    not a dash of it. A solid line has
+    no gaps and a share near 1; a dashed one several gaps, a share between and few crossed
+    runs; the segment across a grid or a shaded plate as many gaps, but most of its runs
+    crossed; paper, or a hollow bar's middle, no ink. :func:`is_dashed` reads the three.
     """
     return _dashes(_cost_image(grey, INTENSITY_FLOOR, True), a, b, width, end)
 
@@ -326,23 +348,27 @@ def dash_reader(grey: np.ndarray, **options):
     return lambda a, b: is_dashed(*_dashes(cost, a, b, **options))
 
 
-def _dashes(cost: np.ndarray, a, b, width: float = 5.0, end: float | None = None) -> tuple[int, float]:
+def _dashes(cost: np.ndarray, a, b, width: float = 5.0, end: float | None = None) -> DashReading:
     a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
     length = float(np.linalg.norm(b - a))
     end = 0.01 * math.hypot(*cost.shape) if end is None else float(end)
     if length <= 2 * end + 4:
-        return 0, 0.0
+        return DashReading(0, 0.0)
     u = (b - a) / length
     t = np.arange(end, length - end, 1.0)
+
+    def across(offsets: np.ndarray) -> np.ndarray:  # (T, O): the cost at ``offsets`` across the line
+        pts = a + t[:, None, None] * u + offsets[None, :, None] * np.array([-u[1], u[0]])
+        v = ndimage.map_coordinates(cost, [pts[..., 1].ravel(), pts[..., 0].ravel()], order=1, mode="nearest")
+        return v.reshape(len(t), len(offsets))
+
     offsets = np.arange(-width, width + 0.5, 1.0)
-    pts = a + t[:, None, None] * u + offsets[None, :, None] * np.array([-u[1], u[0]])  # (T, O, 2)
-    values = ndimage.map_coordinates(cost, [pts[..., 1].ravel(), pts[..., 0].ravel()], order=1, mode="nearest")
-    values = values.reshape(len(t), len(offsets))
+    values = across(offsets)
     narrow = np.abs(offsets) <= width / 2.5  # the middle of the corridor
     darkest, wide = values[:, narrow].min(axis=1), values.min(axis=1)
     low = float(np.percentile(darkest, 5))
     if low > 0.85:
-        return 0, 0.0
+        return DashReading(0, 0.0)
     level = (low + 1.0) / 2
     on, near = darkest < level, wide < level
     first, last = np.flatnonzero(on)[[0, -1]]
@@ -353,14 +379,29 @@ def _dashes(cost: np.ndarray, a, b, width: float = 5.0, end: float | None = None
     starts, ends = switches[::2] + 1, switches[1::2] + 1
     starts = starts[:len(ends)]
     gaps = int(np.sum(((ends - starts) >= 2) & ~near[(starts + ends) // 2]))
-    return gaps, float(on.mean())
+    share = float(on.mean())
+    if gaps < DASH_GAPS or not DASH_INK[0] <= share <= DASH_INK[1]:
+        return DashReading(gaps, share)  # not dashed whatever crosses it
+    # the runs of ink, and which of them a stroke crosses: ink beyond the corridor on both
+    # sides within ``width`` samples along the line of the run
+    beyond = np.arange(np.floor(width) + 1, 2 * width + 0.5, 1.0)
+    run_of, runs = ndimage.label(on)
+    index = np.arange(1, runs + 1)
+
+    def touched(side: np.ndarray) -> np.ndarray:  # (runs,): ink beyond the corridor on that side
+        ink = ndimage.maximum_filter1d((across(side) < level).any(axis=1).astype(np.uint8), int(2 * width) + 1)
+        return np.asarray(ndimage.maximum(ink, run_of, index)) > 0
+
+    crossed = float(np.mean(touched(beyond) & touched(-beyond)))
+    return DashReading(gaps, share, crossed)
 
 
-def is_dashed(gaps: int, share: float) -> bool:
+def is_dashed(gaps: int, share: float, crossed: float = 0.0) -> bool:
     """A segment read by :func:`segment_dashes` is dashed: :data:`DASH_GAPS` gaps and more,
-    and ink over a share of it within :data:`DASH_INK` (a dashed line, not two pins far apart
-    on paper, nor a solid bar crossed by a gap or two)."""
-    return gaps >= DASH_GAPS and DASH_INK[0] <= share <= DASH_INK[1]
+    ink over a share of it within :data:`DASH_INK` (a dashed line, not two pins far apart on
+    paper, nor a solid bar crossed by a gap or two), and at most :data:`DASH_CROSSED` of its
+    runs of ink crossing strokes (not hatching, a grid or a shaded plate seen across)."""
+    return gaps >= DASH_GAPS and DASH_INK[0] <= share <= DASH_INK[1] and crossed <= DASH_CROSSED
 
 
 def _bands(euclid: np.ndarray, near_radius: float, scale: int) -> list[tuple[int, np.ndarray]]:
