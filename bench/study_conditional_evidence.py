@@ -23,7 +23,9 @@ the candidate pairs of two true detections of the *other* half of the images (tw
 top answer under today's score and under the conditional one at each body prior. Printed: top-1
 among the solvable images, and how often the truth is in the pool at all (the re-ranking can only
 pick among those). Also the conditional ``q`` on the present edges alone (its log-odds, no term
-for the pairs left out). The held-out subsets and the real drawings take no part.
+for the pairs left out), and the exact search itself under the conditional score
+(:class:`~linknet.structure.exact.ExactSearch`'s ``pair_given_joints``): its top answer and its
+five best. The held-out subsets and the real drawings take no part.
 """
 from __future__ import annotations
 
@@ -71,7 +73,8 @@ def pooled(split: str, count: int, pool: int) -> list[dict]:
         true_edges = set(truth.linkage.edges)
         a, b = (to_true[c.edges[:, 0]], to_true[c.edges[:, 1]]) if len(c.edges) else (np.zeros(0), np.zeros(0))
         both = (a >= 0) & (b >= 0)
-        items.append({"candidates": c, "hypotheses": hyps, "body_prior": cfg.body_prior,
+        items.append({"candidates": c, "hypotheses": hyps, "body_prior": cfg.body_prior, "config": cfg,
+                      "truth": truth, "radius": radius,
                       "correct": [solution_correct(hypothesis_solution(problem, h).linkage, truth, radius) for h in hyps],
                       "solvable": bool(solvable(c, truth, radius)), "both_true": both,
                       "true_edge": both & np.array([(min(i, j), max(i, j)) in true_edges for i, j in zip(a, b)], bool)})
@@ -107,6 +110,18 @@ def conditional_map(items: list[dict]) -> Platt:
     s = np.concatenate([it["candidates"].edge_confidence[it["both_true"]] for it in items])
     y = np.concatenate([it["true_edge"][it["both_true"]] for it in items])
     return Platt.fit(s, y)
+
+
+def searched(item: dict, q: np.ndarray, body_prior: float, k: int = 5) -> list[bool]:
+    """Whether each of the exact search's ``k`` best answers under the conditional score is the truth."""
+    c, cfg = item["candidates"], item["config"]
+    if c.num_joints < 2 or not len(c.edges):
+        return []
+    search = ExactSearch(c, body_prior, cfg.frame_prior, cfg.dof, cfg.max_body_joints, cfg.constraints,
+                         max_nodes=MAX_NODES, pair_given_joints=q)
+    problem = StructureProblem(c, cfg.constraints, cfg.min_joint_distance)
+    return [solution_correct(hypothesis_solution(problem, h).linkage, item["truth"], item["radius"])
+            for h in search.solve(k)]
 
 
 def conditional(platt: Platt, c) -> np.ndarray:
@@ -146,6 +161,15 @@ def main(argv=None) -> int:
         for prior in args.body_priors:
             rows.append(dict(base, score=score, body_prior=prior,
                              top1=top1(lambda k, it: conditional(maps[fold[k]], it["candidates"]), prior, absent)))
+    for prior in args.body_priors:  # the exact search itself under the conditional score
+        first = top5 = 0
+        for k, it in enumerate(items):
+            if not it["solvable"]:
+                continue
+            right = searched(it, conditional(maps[fold[k]], it["candidates"]), prior)
+            first += bool(right[:1] and right[0])
+            top5 += any(right)
+        rows.append(dict(base, score="conditional, searched", body_prior=prior, top1=first, top5=top5))
     for row in rows:
         row["top1_solvable"] = round(row["top1"] / row["solvable"], 3) if row["solvable"] else None
         print(json.dumps(row), flush=True)

@@ -146,6 +146,47 @@ def test_branch_and_bound_equals_brute_force_with_drawn_frame_links(seed):
     assert [h.edge_present.tolist() for h in fast] == [h.edge_present.tolist() for h in slow]
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_branch_and_bound_equals_brute_force_with_edges_given_their_joints(seed):
+    rng = np.random.default_rng(20 + seed)
+    c, _ = noisy_candidates([four_bar, watt_six_bar][seed % 2](), rng, false_joints=1 + seed % 2)
+    c = Candidates(c.joints, c.joint_confidence, c.edges, c.edge_confidence,
+                   rng.uniform(0.05, 0.95, c.num_joints), rng.uniform(0.05, 0.95, len(c.edges)))
+    q = rng.uniform(0.05, 0.95, len(c.edges))
+    fast = ExactSearch(c, pair_given_joints=q).solve(5)
+    slow = brute_force(ExactSearch(c, pair_given_joints=q), 5)
+    assert [h.log_posterior for h in fast] == pytest.approx([h.log_posterior for h in slow])
+    assert [h.edge_present.tolist() for h in fast] == [h.edge_present.tolist() for h in slow]
+    # the score: used joints' log-odds, log q of each edge in a body, log(1 - q) of each
+    # candidate edge between two used joints left out, the priors
+    jo, _ = candidate_log_odds(c)
+    for h in fast:
+        used = np.zeros(c.num_joints, bool)
+        used[[j for body in h.bodies for j in body]] = True
+        both = used[c.edges[:, 0]] & used[c.edges[:, 1]]
+        moving = sum(body != h.frame for body in h.bodies)
+        expected = (jo[used].sum() + np.log(q[h.edge_present]).sum() + np.log1p(-q[both & ~h.edge_present]).sum()
+                    - 1.5 * moving)
+        assert h.log_posterior == pytest.approx(expected)
+
+
+def test_edges_given_their_joints_keep_a_drawn_frame_line():
+    # a four-bar's frame line between its two pivots is drawn, and the pair detector, reading
+    # the two pivots' doubt into it too, puts it at p 0.45: the marginal score leaves it out;
+    # given both pivots (which every answer uses) it is likely (q 0.8), and an answer without
+    # it must explain that ink
+    lk = four_bar()  # pivots 0 and 3; links (0, 1), (1, 2), (2, 3)
+    edges = [(0, 1), (0, 3), (1, 2), (2, 3)]
+    p, q = np.array([0.9, 0.45, 0.9, 0.9]), np.array([0.95, 0.8, 0.95, 0.95])
+    jp = np.full(4, 0.9)
+    c = Candidates(lk.joints, jp, edges, p, jp, p)
+    marginal = ExactSearch(c).solve(1)[0]
+    conditional = ExactSearch(c, pair_given_joints=q).solve(1)[0]
+    assert marginal.edge_present.tolist() == [True, False, True, True]
+    assert conditional.edge_present.tolist() == [True, True, True, True]
+    assert conditional.frame == (0, 3) and sorted(conditional.ground) == [0, 3]
+
+
 def test_a_link_drawn_as_the_frame_is_never_a_moving_link():
     # a four-bar whose rocker (2, 3) is weak: without the drawing's word the most probable
     # mechanism is the chain 3-0-1-2 with the frame link (0, 3) taken for its crank

@@ -158,12 +158,19 @@ class ExactSearch:
             machine's speed.
         max_ground: the most ground pivots a mechanism may have.
         held: corrections every answer must honour (:class:`Held`), or None.
+        pair_given_joints: ``(M,)`` or None: the probability of each candidate edge given that
+            both its joints are true (``q``). Where given, the score is conditional on the
+            joints a hypothesis uses: an edge in a body brings ``log q``, and every candidate
+            edge between two used joints left out of the bodies ``log(1 - q)`` (the hypothesis
+            must explain that pair's evidence), in place of the edges' own log-odds; see
+            ``bench/study_conditional_evidence.py``. The bound ignores the second term (never
+            positive), so it stays a bound.
     """
 
     def __init__(self, candidates: Candidates, body_prior: float = 1.5, frame_prior: float = 0.0,
                  dof: int = 1, max_body_joints: int = 4, constraints: str = "graph",
                  max_bodies: int = 1000, max_nodes: int = 400_000, max_ground: int = 4,
-                 held: Held | None = None):
+                 held: Held | None = None, pair_given_joints: np.ndarray | None = None):
         self.candidates = candidates
         n, e = candidates.num_joints, candidates.edges
         self.n, self.m = n, len(e)
@@ -178,6 +185,15 @@ class ExactSearch:
             if len(clique) >= 2:
                 bodies.append(tuple(sorted(int(v) for v in clique)))
         self.joint_odds, self.edge_odds = candidate_log_odds(candidates)
+        # the conditional score (pair_given_joints): each edge's log q in a body, minus its
+        # log(1 - q) paid at the leaves by every pair of two used joints (so a body's edges
+        # bring log q - log(1 - q) and the pairs left out log(1 - q))
+        self.pair_cost = np.zeros(self.m)
+        if pair_given_joints is not None:
+            q = np.clip(np.asarray(pair_given_joints, np.float64).reshape(-1), 1e-4, 1 - 1e-4)
+            if len(q) != self.m:
+                raise ValueError("one conditional probability per candidate edge")
+            self.edge_odds, self.pair_cost = np.log(q) - np.log1p(-q), np.log1p(-q)
         self.body_prior, self.frame_prior, self.dof = float(body_prior), float(frame_prior), int(dof)
         self.constraints = constraints
         self.max_nodes = int(max_nodes)
@@ -310,7 +326,7 @@ class ExactSearch:
     def _passes(self, k: int) -> list[Hypothesis]:
         top = self._bound(0, 0, 0, False)
         worst = (sum(abs(v) for v in self.evidence) + float(np.abs(self.joint_odds).sum())
-                 + len(self.bodies) * max(self.body_prior, self.frame_prior))
+                 + len(self.bodies) * max(self.body_prior, self.frame_prior) - float(self.pair_cost.sum()))
         step = 4.0
         while True:
             # a pass looks only above a floor (4 nats below the best case, then 8, 16, ...): the
@@ -462,6 +478,11 @@ class ExactSearch:
         old = self._found.get(used)
         if used & self.held_mask != self.held_mask:
             return
+        if self.pair_cost.any():
+            on = np.zeros(self.n, bool)
+            on[[j for b in chosen for j in self.bodies[b]]] = True
+            e = self.candidates.edges
+            score += float(self.pair_cost[on[e[:, 0]] & on[e[:, 1]]].sum())
         if score <= self._kth or moving < 3 or (old is not None and old.log_posterior > score + TIE):
             return
         frame_joints = set(frame or ())
