@@ -70,6 +70,8 @@ def main(argv=None) -> int:
     p.add_argument("--body-priors", type=float, nargs="+", default=BODY_PRIORS, help="the grid's body priors")
     p.add_argument("--frame-priors", type=float, nargs="+", default=FRAME_PRIORS, help="the grid's frame priors")
     p.add_argument("--no-reference", action="store_true", help="leave NSGA-II's reference row out")
+    p.add_argument("--evidence", choices=["marginal", "conditional"], default=None,
+                   help="the exact search's edge evidence (optimizer.edge_evidence; default: the model's)")
     p.add_argument("--max-nodes", type=int, default=exact.MAX_NODES, help="the exact search's node budget")
     p.add_argument("--strongest", type=int, nargs="+", default=list(exact.STRONGEST),
                    help="joint counts of the fallback searches (0: none)")
@@ -77,6 +79,9 @@ def main(argv=None) -> int:
     exact.MAX_NODES = args.max_nodes
     exact.STRONGEST = tuple(k for k in args.strongest if k > 0)
     model = load_model(args.checkpoint) if args.checkpoint else load_default_model(args.split)
+    if args.evidence:
+        model = replace(model, config=replace(model.config, optimizer=replace(model.config.optimizer,
+                                                                            edge_evidence=args.evidence)))
     items = []
     with tempfile.TemporaryDirectory() as tmp:
         for k, (image, label) in enumerate(tqdm(selection_set(args.split, args.count), desc="vision stages",
@@ -112,7 +117,7 @@ def main(argv=None) -> int:
                "mean_seconds": float(np.mean(seconds)), "max_seconds": float(np.max(seconds)),
                "budget_spent": spent, "fallbacks": fallbacks}
         if body_prior is not None:
-            row.update(max_nodes=exact.MAX_NODES, strongest=list(exact.STRONGEST))
+            row.update(max_nodes=exact.MAX_NODES, strongest=list(exact.STRONGEST), evidence=config.edge_evidence)
         rows.append(row)
         print(json.dumps(row), flush=True)
     return 0

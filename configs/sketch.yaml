@@ -16,6 +16,9 @@ optimizer:
   # `linknet recognize`: the exact search over calibrated evidence (linknet.structure.exact);
   # evaluate.py's conditions 1-10 run NSGA-II as the paper does
   engine: exact
+  # each edge's evidence given both its joints (chosen on new images of the training sketchers:
+  # python bench/study_conditional_evidence.py sketch; the textbook families lose by it)
+  edge_evidence: conditional
 train:
   out: runs/sketch
   checkpoint: linknet/models/sketch.pt

@@ -80,30 +80,46 @@ class Platt:
 class Calibration:
     """The probability maps of one recognizer's detectors: ``joints`` (g1 + h1's confidences)
     and ``bodies`` (g2's pair confidences), with the number of out-of-fold samples each was
-    fitted on and their expected calibration error there."""
+    fitted on and their expected calibration error there. ``pairs_given_joints``: g2's pair
+    confidences mapped to the probability of a true edge *given that both joints are true*
+    (fitted on the pairs of two true detections; the exact search's conditional score,
+    ``optimizer.edge_evidence: conditional``), or None."""
 
     joints: Platt
     bodies: Platt
     stats: dict
+    pairs_given_joints: Platt | None = None
 
     def to_state(self) -> dict:
+        given = self.pairs_given_joints
         return {"joints": self.joints.to_state(), "bodies": self.bodies.to_state(),
+                "pairs_given_joints": None if given is None else given.to_state(),
                 "stats": {k: float(v) for k, v in self.stats.items()}}
 
     @classmethod
     def from_state(cls, state: dict) -> "Calibration":
+        given = state.get("pairs_given_joints")
         return cls(Platt.from_state(state["joints"]), Platt.from_state(state["bodies"]),
-                   dict(state.get("stats", {})))
+                   dict(state.get("stats", {})), None if given is None else Platt.from_state(given))
 
 
-def fit_calibration(joint_scores, joint_truth, pair_scores, pair_truth) -> Calibration:
-    """Platt maps of both detectors from their out-of-fold confidences and truth."""
+def fit_calibration(joint_scores, joint_truth, pair_scores, pair_truth, both_true=None) -> Calibration:
+    """Platt maps of both detectors from their out-of-fold confidences and truth; with
+    ``both_true`` (a mask of the pairs whose two joints are true detections, where it holds both
+    kinds of pair), also the map of a pair's confidence given its joints."""
     joints = Platt.fit(joint_scores, joint_truth)
     bodies = Platt.fit(pair_scores, pair_truth)
     stats = {"joint_samples": len(np.ravel(joint_scores)), "pair_samples": len(np.ravel(pair_scores)),
              "joint_ece": expected_calibration_error(joints(joint_scores), joint_truth),
              "pair_ece": expected_calibration_error(bodies(pair_scores), pair_truth)}
-    return Calibration(joints, bodies, stats)
+    given = None
+    if both_true is not None:
+        both = np.asarray(both_true, bool).reshape(-1)
+        s, t = np.ravel(pair_scores)[both], np.asarray(pair_truth, bool).reshape(-1)[both]
+        if t.any() and not t.all():
+            given = Platt.fit(s, t)
+            stats.update(given_samples=len(s), given_ece=expected_calibration_error(given(s), t))
+    return Calibration(joints, bodies, stats, given)
 
 
 def reliability(probability, truth, bins: int = 10) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -29,7 +29,9 @@ class Candidates:
     that each candidate is true (:mod:`linknet.calibration`), or None where no calibration is
     known (candidates made by hand or by an uncalibrated model). ``edge_frame`` ``(M,)`` bool,
     or None: the edges drawn the way a frame link is (dashed, read from the image), which the
-    exact search takes only as the frame, never as a moving link.
+    exact search takes only as the frame, never as a moving link. ``edge_given_joints``
+    ``(M,)`` or None: each edge's probability given that both its joints are true, for the exact
+    search's conditional score (``optimizer.edge_evidence: conditional``).
     """
 
     joints: np.ndarray
@@ -39,6 +41,7 @@ class Candidates:
     joint_probability: np.ndarray | None = None
     edge_probability: np.ndarray | None = None
     edge_frame: np.ndarray | None = None
+    edge_given_joints: np.ndarray | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "joints", np.asarray(self.joints, np.float64).reshape(-1, 2))
@@ -65,6 +68,11 @@ class Candidates:
             if len(frame) != len(self.edges):
                 raise ValueError("one frame flag per edge")
             object.__setattr__(self, "edge_frame", frame)
+        if self.edge_given_joints is not None:
+            q = np.asarray(self.edge_given_joints, np.float64).reshape(-1)
+            if len(q) != len(self.edges) or np.any((q <= 0) | (q >= 1)):
+                raise ValueError("one conditional probability strictly between 0 and 1 per edge")
+            object.__setattr__(self, "edge_given_joints", q)
         if len(self.edges) and (self.edges.min() < 0 or self.edges.max() >= len(self.joints)
                                 or np.any(self.edges[:, 0] >= self.edges[:, 1])):
             raise ValueError("edges must be (i, j) with i < j indexing the joints")
@@ -84,7 +92,9 @@ class Candidates:
         jp, ep = (None, None) if self.joint_probability is None else (self.joint_probability[keep],
                                                                          self.edge_probability[ok])
         frame = None if self.edge_frame is None else self.edge_frame[ok]
-        return Candidates(self.joints[keep], self.joint_confidence[keep], e, self.edge_confidence[ok], jp, ep, frame)
+        given = None if self.edge_given_joints is None else self.edge_given_joints[ok]
+        return Candidates(self.joints[keep], self.joint_confidence[keep], e, self.edge_confidence[ok], jp, ep, frame,
+                          given)
 
     def scaled(self, sx: float, sy: float) -> "Candidates":
         return replace(self, joints=self.joints * [sx, sy])

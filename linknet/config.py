@@ -162,6 +162,11 @@ class OptimizerConfig:
     frame_prior: float = 0.0
     dof: int = 1
     max_body_joints: int = 4
+    # the exact engine's edge evidence: "marginal", each edge's calibrated probability; or
+    # "conditional", its probability given both its joints (the calibration's pairs_given_joints),
+    # with the pairs of two used joints left out of every body paying log(1 - q)
+    # (bench/study_conditional_evidence.py)
+    edge_evidence: Literal["marginal", "conditional"] = "marginal"
 
 
 @dataclass(frozen=True)

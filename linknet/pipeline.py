@@ -67,6 +67,9 @@ if TYPE_CHECKING:
 
 CHECKPOINT_FORMAT = "linknet-model"
 CHECKPOINT_VERSION = 3
+#: config keys added since checkpoint version 3 began, with the value that reproduces what a
+#: checkpoint trained before them did (its config lacks them; config_from_dict takes the default)
+ADDED_KEYS = {"optimizer.edge_evidence": "marginal"}
 
 
 @dataclass(eq=False)
@@ -234,15 +237,30 @@ def with_dashed_frames(cands: Candidates, grey: np.ndarray, dashed=None) -> Cand
                                   np.full(len(new), p)])
     frame = np.concatenate([marks, np.ones(len(new), bool)])
     return replace(cands, edges=edges[order], edge_confidence=confidence[order],
-                   edge_probability=probability[order], edge_frame=frame[order])
+                   edge_probability=probability[order], edge_frame=frame[order], edge_given_joints=None)
 
 
 def drawn_evidence(stages, cands: Candidates, grey: np.ndarray, dashed=None) -> Candidates:
-    """:func:`with_dashed_frames` where the stages' engine takes drawn frames, else ``cands``."""
+    """:func:`with_dashed_frames` where the stages' engine takes drawn frames, else ``cands``;
+    then, where the settings ask for the conditional score, :func:`with_given_joints`."""
     config = getattr(stages, "optimizer", None)
     if config is None or not ENGINES.get(config.engine).drawn_frames:
         return cands
-    return with_dashed_frames(cands, grey, dashed)
+    return with_given_joints(with_dashed_frames(cands, grey, dashed), config, getattr(stages, "calibration", None))
+
+
+def with_given_joints(cands: Candidates, config: "OptimizerConfig", calibration: Calibration | None) -> Candidates:
+    """The candidates with each edge's probability given its joints (``edge_given_joints``,
+    the calibration's ``pairs_given_joints`` of g2's confidence; a pair drawn dashed at least
+    :data:`DASHED_EDGE_PROBABILITY`) where ``optimizer.edge_evidence`` is ``conditional`` and
+    the model has that map (else as they are: the marginal score)."""
+    given = None if calibration is None else calibration.pairs_given_joints
+    if config.edge_evidence != "conditional" or given is None or cands.edge_probability is None:
+        return replace(cands, edge_given_joints=None)
+    q = given(cands.edge_confidence)
+    if cands.edge_frame is not None:
+        q = np.where(cands.edge_frame, np.maximum(q, DASHED_EDGE_PROBABILITY), q)
+    return replace(cands, edge_given_joints=q)
 
 
 def optimize_candidates(cands: Candidates, config: Config, seed: int = 0):
@@ -558,7 +576,7 @@ def load_model(path: str | os.PathLike) -> Model:
     if state.get("version") != CHECKPOINT_VERSION:
         raise LinknetError(f"checkpoint version {state.get('version')} does not match this linknet "
                            f"(expects {CHECKPOINT_VERSION}); retrain it with train.py", path)
-    missing = missing_keys(state.get("config"))
+    missing = [k for k in missing_keys(state.get("config")) if k not in ADDED_KEYS]
     if missing:
         shown = ", ".join(missing[:4]) + (f" and {len(missing) - 4} more" if len(missing) > 4 else "")
         raise LinknetError(f"checkpoint config lacks {shown}: it was trained by another version "

@@ -53,3 +53,22 @@ def test_calibration_state_round_trip():
     back = Calibration.from_state(c.to_state())
     assert back.joints == c.joints and back.bodies == c.bodies
     assert back.stats["joint_samples"] == len(s) and back.stats["pair_ece"] < 0.05
+
+
+def test_a_pair_given_its_joints_has_its_own_map():
+    # pairs of two true joints are true edges more often than pairs that may hold a false joint: the map fitted on them alone says so, and it survives the checkpoint
+    s, y_given = _logistic_sample(1.2, 1.5, seed=2)
+    _, y_other = _logistic_sample(1.2, -1.0, seed=3)
+    both = np.random.default_rng(4).random(len(s)) < 0.5
+    y = np.where(both, y_given, y_other)
+    c = fit_calibration(s, y, s, y, both)
+    given = c.pairs_given_joints
+    assert given.a == pytest.approx(1.2, rel=0.1) and given.b == pytest.approx(1.5, abs=0.1)
+    assert given(s).mean() > c.bodies(s).mean() + 0.1  # the pooled map holds the false joints too
+    assert c.stats["given_samples"] == both.sum()
+    back = Calibration.from_state(c.to_state())
+    assert back.pairs_given_joints == given
+    # without the mask (or without both kinds among the pairs of true joints): no such map
+    assert fit_calibration(s, y, s, y).pairs_given_joints is None
+    assert Calibration.from_state(fit_calibration(s, y, s, y).to_state()).pairs_given_joints is None
+    assert fit_calibration(s, y, s, y | both, both).pairs_given_joints is None

@@ -185,6 +185,12 @@ def test_edges_given_their_joints_keep_a_drawn_frame_line():
     assert marginal.edge_present.tolist() == [True, False, True, True]
     assert conditional.edge_present.tolist() == [True, True, True, True]
     assert conditional.frame == (0, 3) and sorted(conditional.ground) == [0, 3]
+    # the engine takes the candidates' own conditional probabilities (pipeline.with_given_joints)
+    given = Candidates(lk.joints, jp, edges, p, jp, p, None, q)
+    conditional_config = OptimizerConfig(engine="exact", edge_evidence="conditional")
+    assert candidate_edges(exact_optimize(given, conditional_config).solutions[0]) == frozenset(edges)
+    for marginal_case in ((c, conditional_config), (given, EXACT)):  # no q, or the marginal score asked for
+        assert candidate_edges(exact_optimize(*marginal_case).solutions[0]) == frozenset(edges) - {(0, 3)}
 
 
 def test_a_link_drawn_as_the_frame_is_never_a_moving_link():

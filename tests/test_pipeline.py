@@ -67,6 +67,23 @@ def test_bad_checkpoints_are_named(tmp_path):
         load_model(tmp_path / "older.pt")
 
 
+def test_a_checkpoint_from_before_an_added_key_loads_as_it_was_trained(tmp_path):
+    # a key added since (ADDED_KEYS) takes the value that reproduces the checkpoint's behaviour,
+    # which is the key's default; no other missing key is filled in (above)
+    from linknet.config import Config, config_to_dict
+    from linknet.pipeline import ADDED_KEYS
+
+    defaults = config_to_dict(Config())
+    state = torch.load(save_model(_model(), tmp_path / "m.pt"), weights_only=True)
+    for key, value in ADDED_KEYS.items():
+        section, name = key.split(".")
+        assert defaults[section][name] == value
+        del state["config"][section][name]
+    torch.save(state, tmp_path / "before.pt")
+    model = load_model(tmp_path / "before.pt")
+    assert model.config.optimizer.edge_evidence == "marginal"
+
+
 def test_fold_detectors_train_on_the_images_as_they_are():
     from linknet.config import Config, JointConfig
     from linknet.pipeline import fold_config
@@ -181,3 +198,24 @@ def test_pairs_drawn_dashed_become_frame_links():
     c = Candidates(joints, np.ones(4), [(0, 1), (2, 3)], [0.5, -0.2])
     out = with_dashed_frames(c, grey)
     assert out.edges.tolist() == [[0, 1], [2, 3]] and out.edge_frame.tolist() == [False, True]
+
+
+def test_edges_given_their_joints_where_the_config_asks():
+    from linknet.calibration import Calibration, Platt
+    from linknet.config import OptimizerConfig
+    from linknet.pipeline import with_given_joints
+
+    c = Candidates(np.array([[0.0, 0], [10, 0], [20, 0]]), np.ones(3), [(0, 1), (1, 2)], [0.5, 0.0],
+                   np.full(3, 0.9), [0.6, 0.8], [False, True])
+    cal = Calibration(Platt(1.0, 0.0), Platt(1.0, 0.0), {}, Platt(2.0, 1.0))
+    conditional = OptimizerConfig(engine="exact", edge_evidence="conditional")
+    out = with_given_joints(c, conditional, cal)
+    # g2's edge: the map of its confidence; the pair drawn dashed: at least the dashed pairs' probability
+    assert out.edge_given_joints == pytest.approx([Platt(2.0, 1.0)([0.5])[0], DASHED_EDGE_PROBABILITY])
+    assert out.subset([1, 2]).edge_given_joints == pytest.approx([DASHED_EDGE_PROBABILITY])
+    # the marginal score, or a model without the map: none
+    assert with_given_joints(c, OptimizerConfig(engine="exact"), cal).edge_given_joints is None
+    assert with_given_joints(c, conditional, Calibration(Platt(), Platt(), {})).edge_given_joints is None
+    with pytest.raises(ValueError, match="conditional probability"):
+        Candidates(c.joints, c.joint_confidence, c.edges, c.edge_confidence, c.joint_probability,
+                   c.edge_probability, None, [0.5, 1.0])

@@ -295,3 +295,19 @@ def test_a_link_read_dashed_stays_a_frame_link_for_the_re_solve(tmp_path):
     assert again.edge_frame.tolist() == [False, True, False, False]
     state["edges"][1]["user"] = True
     assert session.candidates()[0].edge_frame.tolist() == [False, False, False, False]
+
+
+def test_the_re_solve_scores_edges_as_the_recognizer_does(model, tmp_path):
+    # the shipped sketch model scores each edge given its joints (optimizer.edge_evidence):
+    # a correction's re-solve must too, from the same calibration; without a model, as stored
+    from linknet.candidates import Candidates
+
+    assert model.config.optimizer.edge_evidence == "conditional" and model.calibration.pairs_given_joints
+    joints = [[100.0, 300.0], [140.0, 200.0], [300.0, 180.0], [320.0, 320.0]]
+    edges = [(0, 1), (1, 2), (2, 3)]
+    cands = Candidates(joints, np.ones(4), edges, [0.5, 1.0, 2.0], np.full(4, 0.9), np.full(3, 0.8))
+    state = {"ground": {}}
+    web_session._set_candidates(state, cands)
+    again, _, _ = web_session.Session(tmp_path, state, model).candidates()
+    assert again.edge_given_joints == pytest.approx(model.calibration.pairs_given_joints([0.5, 1.0, 2.0]))
+    assert web_session.Session(tmp_path, state, None).candidates()[0].edge_given_joints is None

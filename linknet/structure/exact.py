@@ -13,6 +13,14 @@ every candidate is an independent Bernoulli event, used or not, so ``sum_used lo
 log(1 - p)`` is this sum plus a constant). Without calibrated probabilities the paper's
 normalised confidences stand in, clipped to [0.02, 0.98] as the NSGA-II ordering clips them.
 
+With ``optimizer.edge_evidence: conditional`` (the shipped sketch model) an edge's evidence is
+its probability given that both its joints are true (``q_e``, the calibration's
+``pairs_given_joints``; a pair's own probability already holds the chance that a joint is false,
+which the joints' terms count once): ``log q_e`` for each edge in a body, and ``log(1 - q_e)``
+for each candidate edge between two used joints that no body takes (the hypothesis has to
+explain that pair), in place of the edges' log-odds. The second term is added at each leaf
+and is never positive, so the bound below stays a bound.
+
 The hypotheses allowed (the constraints of the integer program over bodies that the issue
 describes, all enforced exactly):
 
@@ -569,7 +577,7 @@ def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int 
     if candidates.num_joints >= 2 and len(candidates.edges):
         search = ExactSearch(candidates, config.body_prior, config.frame_prior, config.dof,
                              config.max_body_joints, config.constraints, max_nodes=MAX_NODES,
-                             held=held)
+                             held=held, pair_given_joints=_given_joints(candidates, config))
         problem = StructureProblem(candidates, config.constraints, config.min_joint_distance)
         scored = [(hyp.log_posterior, hypothesis_solution(problem, hyp)) for hyp in search.solve(config.k_best)]
         extra.update(nodes=search.nodes, exhausted=search.exhausted)
@@ -610,6 +618,12 @@ def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int 
                               "log_posterior", extra)
 
 
+def _given_joints(candidates: Candidates, config) -> np.ndarray | None:
+    """The edges' probabilities given their joints where ``optimizer.edge_evidence`` asks for
+    the conditional score and the candidates have them (:func:`linknet.pipeline.with_given_joints`)."""
+    return candidates.edge_given_joints if config.edge_evidence == "conditional" else None
+
+
 def _near_search(candidates: Candidates, config, held: Held, near) -> list[tuple[float, Solution]]:
     """The exact search on the candidates restricted to the joints ``near`` and the held ones:
     ``(log posterior, solution in the full candidates' indices)``, best first."""
@@ -621,7 +635,7 @@ def _near_search(candidates: Candidates, config, held: Held, near) -> list[tuple
     local = Held(frozenset(index[j] for j in held.joints), frozenset((index[i], index[j]) for i, j in held.edges),
                  frozenset(index[j] for j in held.ground), frozenset(index[j] for j in held.not_ground if j in index))
     search = ExactSearch(sub, config.body_prior, config.frame_prior, config.dof, config.max_body_joints,
-                         config.constraints, max_nodes=MAX_NODES, held=local)
+                         config.constraints, max_nodes=MAX_NODES, held=local, pair_given_joints=_given_joints(sub, config))
     problem = StructureProblem(candidates, config.constraints, config.min_joint_distance)
     out = []
     for hyp in search.solve(config.k_best):

@@ -521,7 +521,8 @@ def out_of_fold_calibration(samples: PairSamples, labels: list, fold: np.ndarray
     The joint detections are out-of-fold already (stacking); the pairs are scored by a body
     detector fitted on the other folds' images (:func:`fit_body_detector` with ``fit_options``).
     Both are taken as the structure search meets them: the pairs of positive confidence (g2's
-    decision), and the joints with at least one such pair (h2). None where the out-of-fold
+    decision), and the joints with at least one such pair (h2). The pairs of two true detections
+    also give the map of a pair given its joints (``pairs_given_joints``). None where the out-of-fold
     detections lack true or false examples of either kind.
     """
     fold = np.asarray(fold)
@@ -534,23 +535,26 @@ def out_of_fold_calibration(samples: PairSamples, labels: list, fold: np.ndarray
             feats = pair_features(samples.time[i], samples.distance[i], samples.joint_confidence[i], method,
                                   samples.through[i], samples.segment[i])
             scores[i] = detector.confidence(feats) if len(feats) else np.zeros(0)
-    joint_s, joint_t, pair_s, pair_t = [], [], [], []
+    joint_s, joint_t, pair_s, pair_t, pair_both = [], [], [], [], []
     for i, label in enumerate(labels):
         xy, conf = samples.joints[i], samples.joint_confidence[i]
         positive = scores[i] > 0
         keep = positive & samples.scored[i]
         pair_s.append(scores[i][keep])
         pair_t.append(samples.is_true[i][keep])
+        pairs = all_pairs(len(xy))
         connected = np.zeros(len(xy), bool)
-        connected[all_pairs(len(xy))[positive].ravel()] = True
+        connected[pairs[positive].ravel()] = True
         truth = scoring_truth(label)
         radius = match_radius(label.width, label.height, match_fraction)
         match = match_joints(xy, conf, truth.linkage.joints, radius, truth.ignore_xy)
         use = connected & match.scored
         joint_s.append(conf[use])
         joint_t.append(match.is_tp[use])
+        true_joint = match.is_tp & match.scored
+        pair_both.append((true_joint[pairs[:, 0]] & true_joint[pairs[:, 1]])[keep] if len(pairs) else np.zeros(0, bool))
     try:
         return fit_calibration(np.concatenate(joint_s), np.concatenate(joint_t),
-                               np.concatenate(pair_s), np.concatenate(pair_t))
+                               np.concatenate(pair_s), np.concatenate(pair_t), np.concatenate(pair_both))
     except ValueError:  # too few images for both classes: the search falls back to confidences
         return None

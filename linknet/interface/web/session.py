@@ -399,6 +399,10 @@ class Session:
                            [js[k]["probability"] for k in alive] if calibrated else None,
                            [e["probability"] for e in edges] if calibrated else None,
                            [e.get("frame", False) and not e["user"] for e in edges])
+        if self.model is not None:  # the recognizer's edge evidence (conditional where its config says)
+            from linknet.pipeline import with_given_joints
+
+            cands = with_given_joints(cands, self.model.config.optimizer, self.model.calibration)
         held = Held(joints=frozenset(index[k] for k in alive if js[k]["user"] or js[k]["moved"] or js[k]["kept"]),
                     edges=frozenset((index[e["i"]], index[e["j"]]) for e in edges if e["user"]),
                     ground=frozenset(index[int(k)] for k, v in s["ground"].items() if v and int(k) in index),
