@@ -113,6 +113,9 @@ def brute_force(search: ExactSearch, k: int):
                 joints = {j for b in chosen for j in search.bodies[b]}
                 score = sum(search.joint_odds[j] for j in joints) + sum(
                     search.evidence[b] - (search.frame_prior if b == frame else search.body_prior) for b in chosen)
+                # the conditional score's pairs of two used joints (zero under the marginal score)
+                score += sum(cost for (i, j), cost in zip(search.candidates.edges.tolist(), search.pair_cost)
+                             if i in joints and j in joints)
                 moving = len(chosen) - (frame is not None)
                 fbody = search.bodies[frame] if frame is not None else None
                 search._leaf(used, score, counts, moving, fbody, list(chosen))

@@ -18,8 +18,9 @@ its probability given that both its joints are true (``q_e``, the calibration's
 ``pairs_given_joints``; a pair's own probability already holds the chance that a joint is false,
 which the joints' terms count once): ``log q_e`` for each edge in a body, and ``log(1 - q_e)``
 for each candidate edge between two used joints that no body takes (the hypothesis has to
-explain that pair), in place of the edges' log-odds. The second term is added at each leaf
-and is never positive, so the bound below stays a bound.
+explain that pair), in place of the edges' log-odds. The second term is paid as soon as a
+branch uses both joints of a pair (the used joints only grow), so the bound below stays a bound
+and cuts the branches that have paid too much.
 
 The hypotheses allowed (the constraints of the integer program over bodies that the issue
 describes, all enforced exactly):
@@ -171,8 +172,8 @@ class ExactSearch:
             joints a hypothesis uses: an edge in a body brings ``log q``, and every candidate
             edge between two used joints left out of the bodies ``log(1 - q)`` (the hypothesis
             must explain that pair's evidence), in place of the edges' own log-odds; see
-            ``bench/study_conditional_evidence.py``. The bound ignores the second term (never
-            positive), so it stays a bound.
+            ``bench/study_conditional_evidence.py``. The second term is paid as soon as a
+            branch uses both joints of a pair.
     """
 
     def __init__(self, candidates: Candidates, body_prior: float = 1.5, frame_prior: float = 0.0,
@@ -202,6 +203,11 @@ class ExactSearch:
             if len(q) != self.m:
                 raise ValueError("one conditional probability per candidate edge")
             self.edge_odds, self.pair_cost = np.log(q) - np.log1p(-q), np.log1p(-q)
+        # each joint's candidate edges' costs, ``[(other joint, log(1 - q))]`` (empty: the marginal score)
+        self.partners = [[] for _ in range(n)] if self.pair_cost.any() else []
+        for (i, j), cost in zip(e.tolist(), self.pair_cost) if self.partners else ():
+            self.partners[i].append((j, float(cost)))
+            self.partners[j].append((i, float(cost)))
         self.body_prior, self.frame_prior, self.dof = float(body_prior), float(frame_prior), int(dof)
         self.constraints = constraints
         self.max_nodes = int(max_nodes)
@@ -419,6 +425,8 @@ class ExactSearch:
                 joints_in = joints - self.body_value[b]
             edges_in = edges - self.steps_in[b]
             inside = touched | self.joint_mask[b]
+            if self.partners:  # the conditional score: the pairs of used joints, certain once both are
+                gain += self._pairs_cost(touched, inside)
             chosen.append(b)
             if not self.frame_only[b]:
                 for j in body:
@@ -486,11 +494,6 @@ class ExactSearch:
         old = self._found.get(used)
         if used & self.held_mask != self.held_mask:
             return
-        if self.pair_cost.any():
-            on = np.zeros(self.n, bool)
-            on[[j for b in chosen for j in self.bodies[b]]] = True
-            e = self.candidates.edges
-            score += float(self.pair_cost[on[e[:, 0]] & on[e[:, 1]]].sum())
         if score <= self._kth or moving < 3 or (old is not None and old.log_posterior > score + TIE):
             return
         frame_joints = set(frame or ())
@@ -512,6 +515,21 @@ class ExactSearch:
             self._found[used] = hyp
             if len(self._found) >= self._k:
                 self._kth = max(self._floor, sorted(h.log_posterior for h in self._found.values())[-self._k])
+
+    def _pairs_cost(self, touched: int, inside: int) -> float:
+        """The conditional score's ``log(1 - q)`` of the candidate edges whose joints are both in
+        ``inside`` and not both in ``touched``: what a branch that uses the joints ``inside``
+        pays for certain, whatever its later bodies (the used joints only grow)."""
+        total, fresh = 0.0, inside & ~touched
+        while fresh:
+            low = fresh & -fresh
+            j = low.bit_length() - 1
+            fresh ^= low
+            for k, cost in self.partners[j]:
+                # each pair once: with a joint touched before, or with a fresh one after j
+                if (touched >> k) & 1 or (fresh >> k) & 1:
+                    total += cost
+        return total
 
     def _lower(self, hyp: Hypothesis) -> float:
         return float(self.candidates.joints[list(hyp.ground), 1].mean())
