@@ -195,8 +195,8 @@ class ExactSearch:
                 bodies.append(tuple(sorted(int(v) for v in clique)))
         self.joint_odds, self.edge_odds = candidate_log_odds(candidates)
         # the conditional score (pair_given_joints): each edge's log q in a body, minus its
-        # log(1 - q) paid at the leaves by every pair of two used joints (so a body's edges
-        # bring log q - log(1 - q) and the pairs left out log(1 - q))
+        # log(1 - q), which every pair of two used joints pays as soon as a branch uses both
+        # (_pairs_cost; so a body's edges bring log q and the pairs left out log(1 - q))
         self.pair_cost = np.zeros(self.m)
         if pair_given_joints is not None:
             q = np.clip(np.asarray(pair_given_joints, np.float64).reshape(-1), 1e-4, 1 - 1e-4)
