@@ -2,6 +2,7 @@
 
     python bench/study_exact_priors.py textbook|sketch [--count 40] [--checkpoint MODEL.pt]
         [--body-priors ...] [--frame-priors ...] [--no-reference] [--max-nodes N] [--strongest K ...]
+        [--evidence marginal|conditional] [--ground on|off]
 
 Draws ``count`` new images of the split's *training* families (or sketchers) with a seed no
 training run uses, recognizes them with the shipped model of the split (its vision stages once
@@ -12,7 +13,8 @@ user effort ratio over all of them, and the search's mean and longest seconds an
 often its node budget ran out and how often a fallback answered. ``--max-nodes`` and
 ``--strongest`` change the exact search's budget and its fallback searches on the most probable
 joints (:data:`linknet.structure.exact.MAX_NODES`, :data:`~linknet.structure.exact.STRONGEST`;
-``--strongest 0``: none, NSGA-II answers where the budget runs out). The held-out subsets and the
+``--strongest 0``: none, NSGA-II answers where the budget runs out). ``--ground off`` leaves the
+ground detector's evidence out (``optimizer.ground_evidence``). The held-out subsets and the
 real drawings take no part.
 """
 from __future__ import annotations
@@ -72,6 +74,8 @@ def main(argv=None) -> int:
     p.add_argument("--no-reference", action="store_true", help="leave NSGA-II's reference row out")
     p.add_argument("--evidence", choices=["marginal", "conditional"], default=None,
                    help="the exact search's edge evidence (optimizer.edge_evidence; default: the model's)")
+    p.add_argument("--ground", choices=["on", "off"], default=None,
+                   help="the ground symbols' evidence (optimizer.ground_evidence; default: the model's)")
     p.add_argument("--max-nodes", type=int, default=exact.MAX_NODES, help="the exact search's node budget")
     p.add_argument("--strongest", type=int, nargs="+", default=list(exact.STRONGEST),
                    help="joint counts of the fallback searches (0: none)")
@@ -82,6 +86,9 @@ def main(argv=None) -> int:
     if args.evidence:
         model = replace(model, config=replace(model.config, optimizer=replace(model.config.optimizer,
                                                                             edge_evidence=args.evidence)))
+    if args.ground:
+        model = replace(model, config=replace(model.config, optimizer=replace(model.config.optimizer,
+                                                                            ground_evidence=args.ground == "on")))
     items = []
     with tempfile.TemporaryDirectory() as tmp:
         for k, (image, label) in enumerate(tqdm(selection_set(args.split, args.count), desc="vision stages",
@@ -117,7 +124,8 @@ def main(argv=None) -> int:
                "mean_seconds": float(np.mean(seconds)), "max_seconds": float(np.max(seconds)),
                "budget_spent": spent, "fallbacks": fallbacks}
         if body_prior is not None:
-            row.update(max_nodes=exact.MAX_NODES, strongest=list(exact.STRONGEST), evidence=config.edge_evidence)
+            row.update(max_nodes=exact.MAX_NODES, strongest=list(exact.STRONGEST), evidence=config.edge_evidence,
+                       ground=config.ground_evidence and model.ground is not None)
         rows.append(row)
         print(json.dumps(row), flush=True)
     return 0

@@ -31,7 +31,9 @@ class Candidates:
     or None: the edges drawn the way a frame link is (dashed, read from the image), which the
     exact search takes only as the frame, never as a moving link. ``edge_given_joints``
     ``(M,)`` or None: each edge's probability given that both its joints are true, for the exact
-    search's conditional score (``optimizer.edge_evidence: conditional``).
+    search's conditional score (``optimizer.edge_evidence: conditional``). ``ground_probability``
+    ``(N,)`` or None: each joint's probability of being a ground pivot, read from the ground
+    symbols drawn around it (:mod:`linknet.vision.ground`), for the exact search's ground evidence.
     """
 
     joints: np.ndarray
@@ -42,6 +44,7 @@ class Candidates:
     edge_probability: np.ndarray | None = None
     edge_frame: np.ndarray | None = None
     edge_given_joints: np.ndarray | None = None
+    ground_probability: np.ndarray | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "joints", np.asarray(self.joints, np.float64).reshape(-1, 2))
@@ -73,6 +76,11 @@ class Candidates:
             if len(q) != len(self.edges) or np.any((q <= 0) | (q >= 1)):
                 raise ValueError("one conditional probability strictly between 0 and 1 per edge")
             object.__setattr__(self, "edge_given_joints", q)
+        if self.ground_probability is not None:
+            g = np.asarray(self.ground_probability, np.float64).reshape(-1)
+            if len(g) != len(self.joints) or np.any((g <= 0) | (g >= 1)):
+                raise ValueError("one ground probability strictly between 0 and 1 per joint")
+            object.__setattr__(self, "ground_probability", g)
         if len(self.edges) and (self.edges.min() < 0 or self.edges.max() >= len(self.joints)
                                 or np.any(self.edges[:, 0] >= self.edges[:, 1])):
             raise ValueError("edges must be (i, j) with i < j indexing the joints")
@@ -93,8 +101,9 @@ class Candidates:
                                                                          self.edge_probability[ok])
         frame = None if self.edge_frame is None else self.edge_frame[ok]
         given = None if self.edge_given_joints is None else self.edge_given_joints[ok]
+        ground = None if self.ground_probability is None else self.ground_probability[keep]
         return Candidates(self.joints[keep], self.joint_confidence[keep], e, self.edge_confidence[ok], jp, ep, frame,
-                          given)
+                          given, ground)
 
     def scaled(self, sx: float, sy: float) -> "Candidates":
         return replace(self, joints=self.joints * [sx, sy])
@@ -111,8 +120,11 @@ class Candidates:
         """The extension key ``candidate_probabilities`` of the output (None without them)."""
         if self.joint_probability is None:
             return None
-        return {"joints": [round(float(p), 5) for p in self.joint_probability],
-                "edges": [round(float(p), 5) for p in self.edge_probability]}
+        out = {"joints": [round(float(p), 5) for p in self.joint_probability],
+               "edges": [round(float(p), 5) for p in self.edge_probability]}
+        if self.ground_probability is not None:  # each joint's, of being a ground pivot
+            out["ground"] = [round(float(p), 5) for p in self.ground_probability]
+        return out
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -126,10 +138,10 @@ class Candidates:
         try:
             j = np.asarray(data["joints"], np.float64).reshape(-1, 3)
             e = np.asarray(data["edges"], np.float64).reshape(-1, 3)
-            jp = ep = None
+            jp = ep = ground = None
             if probabilities is not None:
-                jp, ep = probabilities["joints"], probabilities["edges"]
-            return cls(j[:, :2], j[:, 2], e[:, :2].astype(np.int64), e[:, 2], jp, ep)
+                jp, ep, ground = probabilities["joints"], probabilities["edges"], probabilities.get("ground")
+            return cls(j[:, :2], j[:, 2], e[:, :2].astype(np.int64), e[:, 2], jp, ep, ground_probability=ground)
         except (KeyError, TypeError, ValueError) as err:
             raise LinknetError(f"malformed 'candidates' ({err})", path) from None
 

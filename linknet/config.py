@@ -167,6 +167,9 @@ class OptimizerConfig:
     # with the pairs of two used joints left out of every body paying log(1 - q)
     # (bench/study_conditional_evidence.py)
     edge_evidence: Literal["marginal", "conditional"] = "marginal"
+    # the exact engine reads the drawn ground symbols: each chosen pivot adds its log-odds of
+    # being a ground pivot (the model's ground detector, linknet.vision.ground; none: no term)
+    ground_evidence: bool = True
 
 
 @dataclass(frozen=True)

@@ -52,6 +52,7 @@ from linknet.vision.bodies import (
 )
 from linknet.vision.foreground import filter_by_mask, foreground_mask
 from linknet.vision.geodesic import dash_reader
+from linknet.vision.ground import GroundDetector, train_ground_detector
 from linknet.vision.joints import JOINT_METHODS, JointDetector, JointVariant, joint_variants, train_joint_detector
 from linknet.vision.prepare import (  # noqa: F401  (the pipeline's first stage, re-exported)
     MIN_INPUT_SIDE,
@@ -69,18 +70,20 @@ CHECKPOINT_FORMAT = "linknet-model"
 CHECKPOINT_VERSION = 3
 #: config keys added since checkpoint version 3 began, with the value that reproduces what a
 #: checkpoint trained before them did (its config lacks them; config_from_dict takes the default)
-ADDED_KEYS = {"optimizer.edge_evidence": "marginal"}
+ADDED_KEYS = {"optimizer.edge_evidence": "marginal", "optimizer.ground_evidence": True}
 
 
 @dataclass(eq=False)
 class Model:
     """Trained joint and body detectors, their calibration (out-of-fold Platt maps, see
-    :mod:`linknet.calibration`) and the resolved config that made them."""
+    :mod:`linknet.calibration`), the ground detector (:mod:`linknet.vision.ground`; None in a
+    checkpoint made before it) and the resolved config that made them."""
 
     config: Config
     joints: JointDetector
     bodies: BodyDetector
     calibration: Calibration | None = None
+    ground: GroundDetector | None = None
 
 
 # --------------------------------------------------------------------------- the stages
@@ -100,6 +103,7 @@ class Stages:
         feature_cache: a dict memoising the geodesic features of joint sets (shared by the
             variants run on one image), or None.
         calibration: the probability maps of these detectors, or None (uncalibrated).
+        ground_detector: the ground symbols' detector, or None.
     """
 
     joint_detector: JointDetector
@@ -110,6 +114,7 @@ class Stages:
     optimizer: "OptimizerConfig"
     feature_cache: dict | None = None
     calibration: Calibration | None = None
+    ground_detector: GroundDetector | None = None
 
     def detect(self, grey: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """g1 then h1: joint candidates ``(K, 2)`` and confidences ``(K,)``, working pixels."""
@@ -144,7 +149,7 @@ def joint_variant(label: str) -> JointVariant:
 def build_stages(config: Config, joint_detector: JointDetector, body_detector: BodyDetector | None = None,
                  variant: JointVariant | None = None, constraints: str | None = None,
                  feature_cache: dict | None = None, calibration: Calibration | None = None,
-                 engine: str | None = None) -> Stages:
+                 engine: str | None = None, ground: GroundDetector | None = None) -> Stages:
     """The stages of ``config`` around trained detectors.
 
     Args:
@@ -152,6 +157,7 @@ def build_stages(config: Config, joint_detector: JointDetector, body_detector: B
             ``joints.foreground``).
         constraints: the optimizer's mechanical constraints (None: ``optimizer.constraints``).
         engine: the structure search (None: ``optimizer.engine``).
+        ground: the ground detector (None: none).
     """
     if variant is None:
         variant = JointVariant("", JOINT_METHODS[config.joints.method].use_context, config.joints.foreground)
@@ -164,12 +170,12 @@ def build_stages(config: Config, joint_detector: JointDetector, body_detector: B
     if engine:
         optimizer = replace(optimizer, engine=engine)
     return Stages(joint_detector, variant.use_context, config.joints.proposal_threshold, foreground,
-                  body_detector, optimizer, feature_cache, calibration)
+                  body_detector, optimizer, feature_cache, calibration, ground)
 
 
 def model_stages(model: Model) -> Stages:
     """The stages of a trained model, as its config says."""
-    return build_stages(model.config, model.joints, model.bodies, calibration=model.calibration)
+    return build_stages(model.config, model.joints, model.bodies, calibration=model.calibration, ground=model.ground)
 
 
 def detect_joints(detector: JointDetector, grey: np.ndarray, config: Config, use_context: bool | None = None):
@@ -242,11 +248,24 @@ def with_dashed_frames(cands: Candidates, grey: np.ndarray, dashed=None) -> Cand
 
 def drawn_evidence(stages, cands: Candidates, grey: np.ndarray, dashed=None) -> Candidates:
     """:func:`with_dashed_frames` where the stages' engine takes drawn frames, else ``cands``;
-    then, where the settings ask for the conditional score, :func:`with_given_joints`."""
+    then, where the settings ask for the conditional score, :func:`with_given_joints`, and
+    where they ask for ground evidence and the stages have a ground detector, each joint's
+    probability of being a ground pivot (:func:`with_ground`)."""
     config = getattr(stages, "optimizer", None)
     if config is None or not ENGINES.get(config.engine).drawn_frames:
         return cands
-    return with_given_joints(with_dashed_frames(cands, grey, dashed), config, getattr(stages, "calibration", None))
+    cands = with_given_joints(with_dashed_frames(cands, grey, dashed), config, getattr(stages, "calibration", None))
+    return with_ground(cands, grey, config, getattr(stages, "ground_detector", None))
+
+
+def with_ground(cands: Candidates, grey: np.ndarray, config: "OptimizerConfig",
+                detector: GroundDetector | None) -> Candidates:
+    """The candidates with each joint's probability of being a ground pivot, read from the
+    ground symbols drawn around it in ``grey`` (the candidates' pixels), where
+    ``optimizer.ground_evidence`` asks for it and ``detector`` is given (else none)."""
+    if detector is None or not config.ground_evidence or cands.num_joints == 0:
+        return replace(cands, ground_probability=None)
+    return replace(cands, ground_probability=detector.probability(grey, cands.joints))
 
 
 def with_given_joints(cands: Candidates, config: "OptimizerConfig", calibration: Calibration | None) -> Candidates:
@@ -408,6 +427,15 @@ def score_joint_pairs(model: Model, prepared: PreparedImage, joints: np.ndarray,
     return others, pconf[mine], prob
 
 
+def ground_probabilities(model: Model, prepared: PreparedImage, joints: np.ndarray) -> np.ndarray | None:
+    """Each of ``joints`` ``(K, 2)`` (input pixels)'s probability of being a ground pivot, read
+    from the drawing as the recognizer reads it (:func:`with_ground`), or None where the model
+    has no ground detector or its settings leave the ground evidence out."""
+    if model.ground is None or not model.config.optimizer.ground_evidence:
+        return None
+    return model.ground.probability(prepared.grey, prepared.to_working(np.asarray(joints, np.float64).reshape(-1, 2)))
+
+
 # --------------------------------------------------------------------------- training
 
 
@@ -443,18 +471,21 @@ def train(images: list[np.ndarray], labels: list, config: Config, progress: bool
         train_joints=lambda ims, lbs: train_joints(ims, lbs, folds),
         detect=lambda det, grey: detect_joints(det, grey, config),
         seed=config.train.seed, progress=progress, **body_training_options(config.bodies))
-    return Model(config, joints, bodies, bodies.training.get("calibration"))
+    ground = train_ground_detector(images, labels, bodies.training["detections"], bodies.training["fold"])
+    return Model(config, joints, bodies, bodies.training.get("calibration"), ground)
 
 
 @dataclass(eq=False)
 class SubsetDetectors:
     """The detectors of one held-out test subset (section 6.2): a CSVM joint detector (its root
     classifier is the plain SVM) and a body detector per (joint method, body method) label pair,
-    ``{("SVM+FG", "SVM4"): BodyDetector, ...}``, with the calibration of each pair (or None)."""
+    ``{("SVM+FG", "SVM4"): BodyDetector, ...}``, with the calibration of each pair (or None),
+    and the ground detector (None where none was trained)."""
 
     joints: JointDetector
     bodies: dict
     calibrations: dict = field(default_factory=dict)
+    ground: GroundDetector | None = None
 
     def stages(self, config: Config, joint_method: str, body_method: str | None = None,
                constraints: str | None = None, feature_cache: dict | None = None,
@@ -463,20 +494,22 @@ class SubsetDetectors:
         body = self.bodies.get((joint_method, body_method)) if body_method else None
         calibration = self.calibrations.get((joint_method, body_method)) if body_method else None
         return build_stages(config, self.joints, body, joint_variant(joint_method), constraints, feature_cache,
-                            calibration, engine)
+                            calibration, engine, self.ground)
 
     def to_state(self) -> dict:
         return {"joints": self.joints.to_state(),
                 "bodies": {f"{jm}|{bm}": b.to_state() for (jm, bm), b in self.bodies.items()},
                 "calibrations": {f"{jm}|{bm}": c.to_state() for (jm, bm), c in self.calibrations.items()
-                                 if c is not None}}
+                                 if c is not None},
+                "ground": None if self.ground is None else self.ground.to_state()}
 
     @classmethod
     def from_state(cls, state: dict) -> "SubsetDetectors":
         return cls(JointDetector.from_state(state["joints"]),
                    {tuple(k.split("|", 1)): BodyDetector.from_state(v) for k, v in state["bodies"].items()},
                    {tuple(k.split("|", 1)): Calibration.from_state(v)
-                    for k, v in state["calibrations"].items()})
+                    for k, v in state["calibrations"].items()},
+                   GroundDetector.from_state(state["ground"]) if state.get("ground") else None)
 
 
 def train_subset_detectors(images: list[np.ndarray], labels: list, config: Config, seed: int,
@@ -487,7 +520,8 @@ def train_subset_detectors(images: list[np.ndarray], labels: list, config: Confi
     without the foreground filter). The body detectors use k-fold stacking: the fold joint
     detectors are trained once (as :func:`train` trains them, :func:`fold_config`) and their
     out-of-fold detections of each foreground-filtered joint method are shared by every body
-    method of :data:`~linknet.vision.bodies.BODY_METHODS`.
+    method of :data:`~linknet.vision.bodies.BODY_METHODS`. The ground detector is fitted on the
+    out-of-fold detections of the config's joint method (as :func:`train` fits it).
     """
     context = next(name for name, m in JOINT_METHODS.items() if m.use_context)
     cfg = replace(config, joints=replace(config.joints, method=context))
@@ -503,6 +537,7 @@ def train_subset_detectors(images: list[np.ndarray], labels: list, config: Confi
 
     bodies, calibrations = {}, {}
     features: dict = {}
+    ground = None
     for variant in (v for v in joint_variants() if v.foreground):
         detect = lambda det, grey, v=variant: build_stages(cfg, det, variant=v).detect(grey)  # noqa: E731
         detections, fold = stacked_joint_detections(images, labels, memo_train, detect, config.bodies.folds,
@@ -513,7 +548,9 @@ def train_subset_detectors(images: list[np.ndarray], labels: list, config: Confi
             bodies[key] = train_body_detector(images, labels, detections=detections, seed=seed, cache=features,
                                               fold=fold, **options)
             calibrations[key] = bodies[key].training.get("calibration")
-    return SubsetDetectors(joints, bodies, calibrations)
+        if variant.use_context == JOINT_METHODS[config.joints.method].use_context:
+            ground = train_ground_detector(images, labels, detections, fold)
+    return SubsetDetectors(joints, bodies, calibrations, ground)
 
 
 # --------------------------------------------------------------------------- checkpoints
@@ -529,6 +566,7 @@ def save_model(model: Model, path: str | os.PathLike) -> Path:
         "joints": model.joints.to_state(),
         "bodies": model.bodies.to_state(),
         "calibration": model.calibration.to_state() if model.calibration is not None else None,
+        "ground": model.ground.to_state() if model.ground is not None else None,
     }
     return atomic_write(path, lambda f: torch.save(state, f))
 
@@ -556,9 +594,12 @@ def model_fingerprint(model: Model) -> str:
         else:
             digest.update(repr(value).encode())
 
-    feed({"config": config_to_dict(model.config), "joints": model.joints.to_state(),
-          "bodies": model.bodies.to_state(),
-          "calibration": model.calibration.to_state() if model.calibration is not None else None})
+    parts = {"config": config_to_dict(model.config), "joints": model.joints.to_state(),
+             "bodies": model.bodies.to_state(),
+             "calibration": model.calibration.to_state() if model.calibration is not None else None}
+    if model.ground is not None:  # a model without one keeps the fingerprint it had before it
+        parts["ground"] = model.ground.to_state()
+    feed(parts)
     return digest.hexdigest()
 
 
@@ -589,6 +630,7 @@ def load_model(path: str | os.PathLike) -> Model:
         joints = JointDetector.from_state(state["joints"])
         bodies = BodyDetector.from_state(state["bodies"])
         calibration = Calibration.from_state(state["calibration"]) if state.get("calibration") else None
+        ground = GroundDetector.from_state(state["ground"]) if state.get("ground") else None
     except (KeyError, ValueError, RuntimeError, TypeError) as e:
         raise LinknetError(f"checkpoint weights do not match this code ({' '.join(str(e).split())[:160]})", path) from None
-    return Model(config, joints, bodies, calibration)
+    return Model(config, joints, bodies, calibration, ground)

@@ -120,11 +120,14 @@ def run_training(config: Config, progress: bool = False) -> dict:
                   if k in ("losses", "train_ap")}
     if model.calibration is not None:  # the out-of-fold fit of the Platt maps
         body_stats["calibration"] = dict(model.calibration.stats)
-    for name, stats in (("joints", getattr(model.joints, "training_stats", None) or {}), ("bodies", body_stats)):
+    ground_stats = dict(model.ground.training) if model.ground is not None else {}
+    for name, stats in (("joints", getattr(model.joints, "training_stats", None) or {}), ("bodies", body_stats),
+                        ("ground", ground_stats)):
         for tag, values in _scalar_series(f"train/{name}", stats):
             for step, v in enumerate(values):
                 writer.add_scalar(tag, v, step)
     summary = {"train_images": len(train_samples), "train_seconds": round(seconds, 1)}
+    summary.update({f"ground_{k}": round(float(v), 4) for k, v in ground_stats.items() if k in ("oof_ap", "oof_ece")})
     if config.train.validate and val_samples:
         summary.update({f"val_{k}": round(v, 4) for k, v in validation_curves(model, val_samples, writer).items()})
     writer.close()

@@ -122,6 +122,22 @@ def brute_force(search: ExactSearch, k: int):
     return sorted(search._found.values(), key=lambda h: -h.log_posterior)[:k]
 
 
+def random_candidates(lk, rng, false_joints):
+    """Label-made candidates of ``lk`` with probabilities drawn at random in [0.05, 0.95]."""
+    c, _ = noisy_candidates(lk, rng, false_joints=false_joints)
+    return Candidates(c.joints, c.joint_confidence, c.edges, c.edge_confidence,
+                      rng.uniform(0.05, 0.95, c.num_joints), rng.uniform(0.05, 0.95, len(c.edges)))
+
+
+def assert_brute_force_agrees(c, **options):
+    """The search's five best on ``c`` are brute force's, scores and edge sets; returns them."""
+    fast = ExactSearch(c, **options).solve(5)
+    slow = brute_force(ExactSearch(c, **options), 5)
+    assert [h.log_posterior for h in fast] == pytest.approx([h.log_posterior for h in slow])
+    assert [h.edge_present.tolist() for h in fast] == [h.edge_present.tolist() for h in slow]
+    return fast
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_branch_and_bound_equals_brute_force(seed):
     rng = np.random.default_rng(seed)
@@ -130,10 +146,7 @@ def test_branch_and_bound_equals_brute_force(seed):
     c = Candidates(c.joints, c.joint_confidence, c.edges, c.edge_confidence,
                    np.clip(rng.uniform(0.05, 0.95, c.num_joints), 0.05, 0.95),
                    np.clip(rng.uniform(0.05, 0.95, len(c.edges)), 0.05, 0.95))
-    fast = ExactSearch(c).solve(5)
-    slow = brute_force(ExactSearch(c), 5)
-    assert [h.log_posterior for h in fast] == pytest.approx([h.log_posterior for h in slow])
-    assert [h.edge_present.tolist() for h in fast] == [h.edge_present.tolist() for h in slow]
+    assert_brute_force_agrees(c)
 
 
 @pytest.mark.parametrize("seed", range(3))
@@ -143,23 +156,15 @@ def test_branch_and_bound_equals_brute_force_with_drawn_frame_links(seed):
     c = Candidates(c.joints, c.joint_confidence, c.edges, c.edge_confidence,
                    rng.uniform(0.05, 0.95, c.num_joints), rng.uniform(0.05, 0.95, len(c.edges)),
                    rng.random(len(c.edges)) < 0.3)
-    fast = ExactSearch(c).solve(5)
-    slow = brute_force(ExactSearch(c), 5)
-    assert [h.log_posterior for h in fast] == pytest.approx([h.log_posterior for h in slow])
-    assert [h.edge_present.tolist() for h in fast] == [h.edge_present.tolist() for h in slow]
+    assert_brute_force_agrees(c)
 
 
 @pytest.mark.parametrize("seed", range(3))
 def test_branch_and_bound_equals_brute_force_with_edges_given_their_joints(seed):
     rng = np.random.default_rng(20 + seed)
-    c, _ = noisy_candidates([four_bar, watt_six_bar][seed % 2](), rng, false_joints=1 + seed % 2)
-    c = Candidates(c.joints, c.joint_confidence, c.edges, c.edge_confidence,
-                   rng.uniform(0.05, 0.95, c.num_joints), rng.uniform(0.05, 0.95, len(c.edges)))
+    c = random_candidates([four_bar, watt_six_bar][seed % 2](), rng, 1 + seed % 2)
     q = rng.uniform(0.05, 0.95, len(c.edges))
-    fast = ExactSearch(c, pair_given_joints=q).solve(5)
-    slow = brute_force(ExactSearch(c, pair_given_joints=q), 5)
-    assert [h.log_posterior for h in fast] == pytest.approx([h.log_posterior for h in slow])
-    assert [h.edge_present.tolist() for h in fast] == [h.edge_present.tolist() for h in slow]
+    fast = assert_brute_force_agrees(c, pair_given_joints=q)
     # the score: used joints' log-odds, log q of each edge in a body, log(1 - q) of each
     # candidate edge between two used joints left out, the priors
     jo, _ = candidate_log_odds(c)
@@ -171,6 +176,43 @@ def test_branch_and_bound_equals_brute_force_with_edges_given_their_joints(seed)
         expected = (jo[used].sum() + np.log(q[h.edge_present]).sum() + np.log1p(-q[both & ~h.edge_present]).sum()
                     - 1.5 * moving)
         assert h.log_posterior == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_branch_and_bound_equals_brute_force_with_ground_evidence(seed):
+    rng = np.random.default_rng(40 + seed)
+    c = random_candidates([four_bar, watt_six_bar][seed % 2](), rng, 1 + seed % 2)
+    pg = rng.uniform(0.02, 0.98, c.num_joints)
+    q = rng.uniform(0.05, 0.95, len(c.edges)) if seed >= 2 else None  # with the conditional score too
+    fast = assert_brute_force_agrees(c, pair_given_joints=q, ground_probability=pg)
+    # each answer's pivots are its qualifying set of the most ground evidence, and it is scored
+    plain = {tuple(h.edge_present.tolist()): h for h in ExactSearch(c, pair_given_joints=q).solve(40)}
+    logit = np.log(pg) - np.log1p(-pg)
+    for h in fast:
+        base = plain[tuple(h.edge_present.tolist())]
+        assert h.log_posterior == pytest.approx(base.log_posterior + logit[list(h.ground)].sum())
+        assert logit[list(h.ground)].sum() >= logit[list(base.ground)].sum() - 1e-9
+
+
+def test_a_dyad_grounded_where_no_ground_symbol_is_drawn_loses():
+    # a four-bar (pivots 0 and 3) and a dyad of two false joints hung on its coupler pin 2, the
+    # free end 4 grounded: confident enough to win on the joints and edges alone (+1.5 nats);
+    # no ground symbol is drawn at 4 (p 0.05) and both true pivots have one (p 0.9)
+    lk = four_bar()
+    joints = np.vstack([lk.joints, [[10, 70], [30, 50]]])
+    edges = [(0, 1), (1, 2), (2, 3), (2, 5), (4, 5)]
+    jp = np.array([0.9, 0.9, 0.9, 0.9, 0.7, 0.7])
+    ep = np.array([0.9, 0.9, 0.9, 0.8, 0.8])
+    c = Candidates(joints, jp, edges, ep, jp, ep)
+    assert candidate_edges(exact_optimize(c, EXACT).solutions[0]) == frozenset(edges)
+    pg = np.array([0.9, 0.1, 0.1, 0.9, 0.05, 0.1])
+    grounded = exact_optimize(Candidates(joints, jp, edges, ep, jp, ep, ground_probability=pg), EXACT)
+    top = grounded.solutions[0]
+    assert candidate_edges(top) == frozenset(edges[:3]) and sorted(top.linkage.ground) == [0, 3]
+    # optimizer.ground_evidence: false leaves the term out
+    off = OptimizerConfig(engine="exact", ground_evidence=False)
+    with_symbols = Candidates(joints, jp, edges, ep, jp, ep, ground_probability=pg)
+    assert candidate_edges(exact_optimize(with_symbols, off).solutions[0]) == frozenset(edges)
 
 
 def test_edges_given_their_joints_keep_a_drawn_frame_line():

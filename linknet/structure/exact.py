@@ -179,7 +179,8 @@ class ExactSearch:
     def __init__(self, candidates: Candidates, body_prior: float = 1.5, frame_prior: float = 0.0,
                  dof: int = 1, max_body_joints: int = 4, constraints: str = "graph",
                  max_bodies: int = 1000, max_nodes: int = 400_000, max_ground: int = 4,
-                 held: Held | None = None, pair_given_joints: np.ndarray | None = None):
+                 held: Held | None = None, pair_given_joints: np.ndarray | None = None,
+                 ground_probability: np.ndarray | None = None):
         self.candidates = candidates
         n, e = candidates.num_joints, candidates.edges
         self.n, self.m = n, len(e)
@@ -212,6 +213,18 @@ class ExactSearch:
         self.constraints = constraints
         self.max_nodes = int(max_nodes)
         self.max_ground = int(max_ground)
+        # ground evidence (ground_probability): each pivot's log-odds of being a ground pivot,
+        # added for the pivots a hypothesis grounds (every other candidate counts as not
+        # ground, a constant); the joints of positive log-odds, best first, for the bound
+        self.ground_log_odds = np.zeros(n)
+        self.ground_evidence = ground_probability is not None
+        if self.ground_evidence:
+            pg = np.clip(np.asarray(ground_probability, np.float64).reshape(-1), 1e-3, 1 - 1e-3)
+            if len(pg) != n:
+                raise ValueError("one ground probability per candidate joint")
+            self.ground_log_odds = np.log(pg) - np.log1p(-pg)
+        self.ground_gains = sorted(((float(v), j) for j, v in enumerate(self.ground_log_odds) if v > 0), reverse=True)
+        self.ground_cap = sum(v for v, _ in self.ground_gains[:self.max_ground])
         self.exhausted = False
         self.nodes = 0
         edges_of = [[self.edge_index[(a, b)] for k, a in enumerate(body) for b in body[k + 1:]] for body in bodies]
@@ -338,9 +351,10 @@ class ExactSearch:
             sys.setrecursionlimit(limit)
 
     def _passes(self, k: int) -> list[Hypothesis]:
-        top = self._bound(0, 0, 0, False)
+        top = self._bound(0, 0, 0, False) + self.ground_cap
         worst = (sum(abs(v) for v in self.evidence) + float(np.abs(self.joint_odds).sum())
-                 + len(self.bodies) * max(self.body_prior, self.frame_prior) - float(self.pair_cost.sum()))
+                 + len(self.bodies) * max(self.body_prior, self.frame_prior) - float(self.pair_cost.sum())
+                 + float(np.abs(self.ground_log_odds).sum()))
         step = 4.0
         while True:
             # a pass looks only above a floor (4 nats below the best case, then 8, 16, ...): the
@@ -403,7 +417,8 @@ class ExactSearch:
             self._leaf(used, score, counts, moving, frame, chosen)
             return
         reach = score + edges + joints + (0.0 if frame is not None else self.frame_relief)
-        if reach + self.relief_from[b] <= self._kth or reach + self._relief(b, touched) <= self._kth:
+        if (reach + self.relief_from[b] + self.ground_cap <= self._kth
+                or reach + self._relief(b, touched) + self._ground_bound(self.joints_from[b] | touched) <= self._kth):
             return
         body, mask, positive = self.bodies[b], self.mask[b], self.positive_odds
         if used & mask:
@@ -441,18 +456,15 @@ class ExactSearch:
             chosen.pop()
         self._next(b, used, touched, score, counts, moving, frame, chosen, edges_out, joints_out)
 
+    def _ground_bound(self, joints: int) -> float:
+        """The most the ground evidence can add to a hypothesis whose joints lie in ``joints``
+        (a bit mask): the largest ``max_ground`` positive log-odds among them."""
+        return _largest(self.ground_gains, joints, self.max_ground) if self.ground_gains else 0.0
+
     def _relief(self, b: int, touched: int) -> float:
         """:meth:`_bound`'s ground reliefs: the largest ``max_ground`` of the joints from ``b`` on
         that ``touched`` leaves out."""
-        left = self.joints_from[b] & ~touched
-        total, taken = 0.0, 0
-        for value, j in self.reliefs:
-            if (left >> j) & 1:
-                total += value
-                taken += 1
-                if taken == self.max_ground:
-                    break
-        return total
+        return _largest(self.reliefs, self.joints_from[b] & ~touched, self.max_ground)
 
     def _next(self, b: int, used, touched, score, counts, moving, frame, chosen, edges, joints) -> None:
         """Close the joints whose last body was ``b``, then go on to body ``b + 1``.
@@ -492,15 +504,16 @@ class ExactSearch:
 
     def _leaf(self, used: int, score: float, counts: list, moving: int, frame, chosen) -> None:
         old = self._found.get(used)
-        if used & self.held_mask != self.held_mask:
+        if used & self.held_mask != self.held_mask or moving < 3:
             return
-        if score <= self._kth or moving < 3 or (old is not None and old.log_posterior > score + TIE):
+        bodies = [self.bodies[b] for b in chosen if self.bodies[b] != frame]
+        joints = sorted({j for body in bodies for j in body})
+        reach = score + self._ground_bound(sum(1 << j for j in joints))
+        if reach <= self._kth or (old is not None and old.log_posterior > reach + TIE):
             return
         frame_joints = set(frame or ())
         if any(counts[j] == 0 for j in frame_joints):
             return  # a frame pivot that carries no moving body
-        bodies = [self.bodies[b] for b in chosen if self.bodies[b] != frame]
-        joints = sorted({j for body in bodies for j in body})
         forced = tuple(sorted({j for j in joints if counts[j] == 1} | frame_joints | set(self.held.ground)))
         if self.not_ground.intersection(forced) or not self.held_joints <= set(joints) | frame_joints:
             return
@@ -509,7 +522,7 @@ class ExactSearch:
             return
         hyp = self._valid(used, score, bodies, frame, joints, forced, g2 // 2)
         if hyp is not None and (old is None or hyp.log_posterior > old.log_posterior + TIE
-                                or self._lower(hyp) > self._lower(old)):
+                                or (hyp.log_posterior >= old.log_posterior - TIE and self._lower(hyp) > self._lower(old))):
             # one answer per edge set: the most probable; of equals (the same loop with another
             # link as the drawn frame), the one whose pivots lie lowest in the image
             self._found[used] = hyp
@@ -547,13 +560,28 @@ class ExactSearch:
         C = np.zeros((len(joints), len(bodies)), np.int64)
         for c, body in enumerate(bodies):
             C[[index[j] for j in body], c] = 1
+        evidence = self.ground_log_odds[joints] if self.ground_evidence else None
         ground = lowest_ground_set(self.candidates.joints[joints], local, C,
                                    tuple(index[j] for j in forced), g, self.dof,
-                                   exclude=tuple(index[j] for j in self.not_ground if j in index))
+                                   exclude=tuple(index[j] for j in self.not_ground if j in index), evidence=evidence)
         if ground is None:
             return None
-        return Hypothesis(present, tuple(bodies) + ((frame,) if frame else ()), frame,
-                          tuple(joints[v] for v in ground), float(score))
+        pivots = tuple(joints[v] for v in ground)
+        return Hypothesis(present, tuple(bodies) + ((frame,) if frame else ()), frame, pivots,
+                          float(score + self.ground_log_odds[list(pivots)].sum()))
+
+
+def _largest(values: list[tuple[float, int]], joints: int, count: int) -> float:
+    """The sum of the first ``count`` of ``values`` ``[(value, joint)]`` (best first) whose joint
+    is in ``joints`` (a bit mask)."""
+    total, taken = 0.0, 0
+    for value, j in values:
+        if (joints >> j) & 1:
+            total += value
+            taken += 1
+            if taken == count:
+                break
+    return total
 
 
 def _pair(a: int, b: int) -> tuple[int, int]:
@@ -595,7 +623,8 @@ def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int 
     if candidates.num_joints >= 2 and len(candidates.edges):
         search = ExactSearch(candidates, config.body_prior, config.frame_prior, config.dof,
                              config.max_body_joints, config.constraints, max_nodes=MAX_NODES,
-                             held=held, pair_given_joints=_given_joints(candidates, config))
+                             held=held, pair_given_joints=_given_joints(candidates, config),
+                             ground_probability=_ground(candidates, config))
         problem = StructureProblem(candidates, config.constraints, config.min_joint_distance)
         scored = [(hyp.log_posterior, hypothesis_solution(problem, hyp)) for hyp in search.solve(config.k_best)]
         extra.update(nodes=search.nodes, exhausted=search.exhausted)
@@ -642,6 +671,12 @@ def _given_joints(candidates: Candidates, config) -> np.ndarray | None:
     return candidates.edge_given_joints if config.edge_evidence == "conditional" else None
 
 
+def _ground(candidates: Candidates, config) -> np.ndarray | None:
+    """The joints' probabilities of being ground pivots where ``optimizer.ground_evidence`` asks
+    for them and the candidates have them (:func:`linknet.pipeline.with_ground`)."""
+    return candidates.ground_probability if config.ground_evidence else None
+
+
 def _near_search(candidates: Candidates, config, held: Held, near) -> list[tuple[float, Solution]]:
     """The exact search on the candidates restricted to the joints ``near`` and the held ones:
     ``(log posterior, solution in the full candidates' indices)``, best first."""
@@ -653,7 +688,8 @@ def _near_search(candidates: Candidates, config, held: Held, near) -> list[tuple
     local = Held(frozenset(index[j] for j in held.joints), frozenset((index[i], index[j]) for i, j in held.edges),
                  frozenset(index[j] for j in held.ground), frozenset(index[j] for j in held.not_ground if j in index))
     search = ExactSearch(sub, config.body_prior, config.frame_prior, config.dof, config.max_body_joints,
-                         config.constraints, max_nodes=MAX_NODES, held=local, pair_given_joints=_given_joints(sub, config))
+                         config.constraints, max_nodes=MAX_NODES, held=local, pair_given_joints=_given_joints(sub, config),
+                         ground_probability=_ground(sub, config))
     problem = StructureProblem(candidates, config.constraints, config.min_joint_distance)
     out = []
     for hyp in search.solve(config.k_best):

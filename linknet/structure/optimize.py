@@ -761,7 +761,8 @@ def _mobility_search(joints, edges, m, single, g, max_sets):
 
 
 def lowest_ground_set(joints, edges, C: np.ndarray, forced: tuple[int, ...], g: int, dof: int = 1,
-                      max_sets: int = 64, exclude: tuple[int, ...] = ()) -> tuple[int, ...] | None:
+                      max_sets: int = 64, exclude: tuple[int, ...] = (),
+                      evidence: np.ndarray | None = None) -> tuple[int, ...] | None:
     """The lowest set of ``g`` ground pivots that makes the mechanism move with ``dof`` degrees of
     freedom at the drawn pose, or None.
 
@@ -770,6 +771,8 @@ def lowest_ground_set(joints, edges, C: np.ndarray, forced: tuple[int, ...], g: 
     (a column of ``C`` ``(n, bodies)``) at two pivots is skipped; of the sets that pass
     :func:`~linknet.mechanics.kinematics.kinematic_dof` the one with the largest mean y is taken.
     No joint of ``exclude`` is added to the forced ones (a user said it is no ground pivot).
+    ``evidence`` ``(n,)``: each joint's log-odds of being a ground pivot (the drawn ground
+    symbols); the set of the largest sum is taken, and of equal sums the lowest.
     """
     in_body = [int(v) for v in np.flatnonzero(C.sum(axis=1) > 0)]
     if g > len(forced):
@@ -786,7 +789,9 @@ def lowest_ground_set(joints, edges, C: np.ndarray, forced: tuple[int, ...], g: 
             good.append(ground)
     if not good:
         return None
-    return tuple(max(good, key=lambda s: joints[list(s), 1].mean()))
+    if evidence is None:
+        return tuple(max(good, key=lambda s: joints[list(s), 1].mean()))
+    return tuple(max(good, key=lambda s: (round(float(np.sum(evidence[list(s)])), 9), joints[list(s), 1].mean())))
 
 
 def drawn_frame(linkage: Linkage, dashed) -> Linkage:

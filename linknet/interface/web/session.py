@@ -161,6 +161,12 @@ class Session:
             if prepared is None:
                 state.update(name=_stem(name), width=width, height=height)
             _set_candidates(state, cands)
+            if prepared is not None and model is not None:  # the drawing's ground evidence at its joints
+                from linknet.pipeline import ground_probabilities
+
+                ground = ground_probabilities(model, prepared, cands.joints)
+                for joint, p in zip(state["joints"], ground if ground is not None else ()):
+                    joint["ground_p"] = float(p)
             state["solutions"] = [_session_solution(s, rank, cands) for rank, s in enumerate(solutions[:TOP], 1)]
         else:
             rec = recognize_image(model, prepared, seed=seed)
@@ -288,7 +294,7 @@ class Session:
         conf = max([j["confidence"] for j in js], default=1.0)
         prob = USER_PROBABILITY if self._calibrated() else None
         js.append({"x": x, "y": y, "confidence": conf, "probability": prob, "user": True, "moved": False,
-                   "kept": True, "deleted": False})
+                   "kept": True, "deleted": False, "ground_p": self._ground_p(x, y)})
         self._score_pairs(len(js) - 1)
         return {"kind": "add_joint", "joint": len(js) - 1, "x": x, "y": y, "candidate": False}
 
@@ -301,7 +307,7 @@ class Session:
     def _move_joint(self, joint, x, y, **_) -> dict:
         k = self._joint(joint)
         x, y = self._point(x, y)
-        self.state["joints"][k].update(x=x, y=y, moved=True)
+        self.state["joints"][k].update(x=x, y=y, moved=True, ground_p=self._ground_p(x, y))
         self._score_pairs(k)
         return {"kind": "move_joint", "joint": k, "x": x, "y": y}
 
@@ -358,6 +364,17 @@ class Session:
     def _restore(self, snap: dict) -> None:
         self.state.update(copy.deepcopy(snap))
 
+    def _ground_p(self, x: float, y: float) -> float | None:
+        """The drawing's ground evidence at a joint placed at ``(x, y)`` (input pixels), as the
+        recognizer reads it (:func:`linknet.pipeline.ground_probabilities`), or None."""
+        prepared = self.prepared()
+        if prepared is None or self.model is None:
+            return None
+        from linknet.pipeline import ground_probabilities
+
+        p = ground_probabilities(self.model, prepared, [[x, y]])
+        return None if p is None else float(p[0])
+
     def _calibrated(self) -> bool:
         return all(j["probability"] is not None for j in self.state["joints"])
 
@@ -398,7 +415,8 @@ class Session:
                            [(index[e["i"]], index[e["j"]]) for e in edges], [e["confidence"] for e in edges],
                            [js[k]["probability"] for k in alive] if calibrated else None,
                            [e["probability"] for e in edges] if calibrated else None,
-                           [e.get("frame", False) and not e["user"] for e in edges])
+                           [e.get("frame", False) and not e["user"] for e in edges],
+                           ground_probability=_ground_evidence([js[k] for k in alive]))
         if self.model is not None:  # the recognizer's edge evidence (conditional where its config says)
             from linknet.pipeline import with_given_joints
 
@@ -582,11 +600,18 @@ def _view(rgb: np.ndarray) -> np.ndarray:
                                                   Image.Resampling.LANCZOS))
 
 
+def _ground_evidence(joints: list[dict]) -> np.ndarray | None:
+    """The joints' ground probabilities (``ground_p``) where every joint has one, else None."""
+    values = [j.get("ground_p") for j in joints]
+    return None if not values or any(v is None for v in values) else np.array(values, np.float64)
+
+
 def _set_candidates(state: dict, cands: Candidates) -> None:
-    jp, ep = cands.joint_probability, cands.edge_probability
+    jp, ep, gp = cands.joint_probability, cands.edge_probability, cands.ground_probability
     state["joints"] = [{"x": float(x), "y": float(y), "confidence": float(c),
                         "probability": None if jp is None else float(jp[k]), "user": False, "moved": False,
-                        "kept": False, "deleted": False} for k, ((x, y), c) in enumerate(zip(cands.joints, cands.joint_confidence))]
+                        "kept": False, "deleted": False, "ground_p": None if gp is None else float(gp[k])}
+                       for k, ((x, y), c) in enumerate(zip(cands.joints, cands.joint_confidence))]
     frame = cands.edge_frame
     # "frame": drawn dashed, so the re-solve takes it only as the frame, as the recognizer did
     state["edges"] = [{"i": int(i), "j": int(j), "confidence": float(c),

@@ -1,0 +1,77 @@
+"""Choose the ground detector's windows and penalty on the training subsets only.
+
+    python bench/study_ground.py textbook|sketch [--images 200] [--scales 2,3 2] [--l2 0.01 0.03 0.1]
+
+Reads the split's cached training images (families or sketchers; the held-out ones and the real
+drawings take no part), detects their joints with the shipped model of the split, and for each
+setting fits the ground detector (:mod:`linknet.vision.ground`) leaving one training family (or
+sketcher) out at a time: the ground AP and the calibration error of the out-of-family scores,
+over every detection and every true joint no detection found. One JSON row a setting.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from linknet.calibration import Platt, expected_calibration_error  # noqa: E402
+from linknet.config import load_config  # noqa: E402
+from linknet.data.datasets import cached_split, split_subsets  # noqa: E402
+from linknet.data.labels import load_dataset  # noqa: E402
+from linknet.evaluation.metrics import average_precision  # noqa: E402
+from linknet.fileio import load_grey  # noqa: E402
+from linknet.interface.recognize import load_default_model  # noqa: E402
+from linknet.pipeline import detect_joints  # noqa: E402
+from linknet.vision.ground import GroundDetector, ground_samples  # noqa: E402
+from linknet.vision.joints import fit_logistic  # noqa: E402
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    p.add_argument("split", choices=["textbook", "sketch"])
+    p.add_argument("--images", type=int, default=200, help="at most this many training images")
+    p.add_argument("--scales", nargs="+", default=["2,3", "2"], help="context windows, in joint windows")
+    p.add_argument("--l2", type=float, nargs="+", default=[0.01, 0.03, 0.1])
+    args = p.parse_args(argv)
+    config = load_config(ROOT / "configs" / f"{args.split}.yaml")
+    model = load_default_model(args.split)
+    families, _ = split_subsets(args.split)
+    samples = [s for s in load_dataset(cached_split(args.split, config)) if s.label.subset in families]
+    samples = [samples[i] for i in np.random.default_rng(0).permutation(len(samples))[:args.images]]
+    greys = [load_grey(s.image_path) for s in tqdm(samples, desc="images", unit="image")]
+    labels = [s.label for s in samples]
+    detections = [detect_joints(model.joints, g, model.config) for g in tqdm(greys, desc="joints", unit="image")]
+    family = np.array([families.index(s.label.subset) for s in samples])
+    for scales in args.scales:
+        t0 = time.perf_counter()
+        detector = GroundDetector(scales=tuple(float(v) for v in scales.split(",")))
+        xs, ys = ground_samples(detector, greys, labels, detections)
+        x, y = torch.cat(xs).float(), np.concatenate(ys)
+        which = np.concatenate([np.full(len(v), f) for v, f in zip(ys, family)])
+        target = torch.as_tensor(y, dtype=torch.float32)
+        for l2 in args.l2:
+            scores = np.zeros(len(y))
+            for f in np.unique(which):
+                inside = torch.as_tensor(which == f)
+                w, b = fit_logistic(x[~inside], target[~inside], l2, 200)
+                scores[which == f] = (x[inside] @ w + b).double().numpy()
+            platt = Platt.fit(scores, y)
+            print(json.dumps({"split": args.split, "images": len(samples), "scales": scales, "l2": l2,
+                              "samples": len(y), "ground": int(y.sum()),
+                              "leave_family_out_ap": round(average_precision(scores, y, int(y.sum())), 4),
+                              "ece": round(expected_calibration_error(platt(scores), y), 4),
+                              "seconds": round(time.perf_counter() - t0, 1)}), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
