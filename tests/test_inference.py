@@ -58,9 +58,6 @@ def test_the_dashed_frame_is_the_frame(seed):
     assert np.all(np.min(np.linalg.norm(pivots[:, None] - frame[None], axis=2), axis=1) <= radius)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 14, not met: with the shipped detectors the plates' edges are "
-                                       "weak (p 0.2-0.5), so the six-bar loses to a chain of binary links; "
-                                       "0 of the 6 seeds of docs/studies.md rank the truth first")
 @pytest.mark.parametrize("family, seed", [("watt1", 3), ("stephenson1", 2)])
 def test_a_six_bar_is_ranked_first(family, seed):
     rec, _, truth, radius = _recognized(family, seed)

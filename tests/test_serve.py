@@ -311,3 +311,31 @@ def test_the_re_solve_scores_edges_as_the_recognizer_does(model, tmp_path):
     again, _, _ = web_session.Session(tmp_path, state, model).candidates()
     assert again.edge_given_joints == pytest.approx(model.calibration.pairs_given_joints([0.5, 1.0, 2.0]))
     assert web_session.Session(tmp_path, state, None).candidates()[0].edge_given_joints is None
+
+
+
+def test_the_re_solve_reads_the_ground_symbols_as_the_recognizer_does(model, tmp_path):
+    # the model's ground detector gives each joint its probability of being a ground pivot;
+    # the session keeps the recognizer's, reads a new or moved joint's from the drawing, and the
+    # re-solve's candidates carry them (the exact search's ground evidence)
+    from linknet.pipeline import ground_probabilities
+
+    assert model.ground is not None
+    session = web_session.Session.create(tmp_path / "s", [("sketch.png", SKETCH)], model)
+    cands, alive, _ = session.candidates()
+    xy = np.array([[session.state["joints"][k]["x"], session.state["joints"][k]["y"]] for k in alive])
+    assert cands.ground_probability == pytest.approx(ground_probabilities(model, session.prepared(), xy), abs=1e-5)
+    truth = read_label(EXAMPLES / "labels" / "sketch.json").linkage
+    pivot = truth.joints[truth.ground[0]]
+    free = truth.joints[[j for j in range(truth.num_joints) if j not in truth.ground][0]]
+    k = alive[0]
+    for place, more in ((pivot, True), (free, False)):  # a joint moved onto a drawn pivot, then off it
+        session.correct("move_joint", joint=k, x=float(place[0]), y=float(place[1]))
+        moved = session.candidates()[0].ground_probability[session.candidates()[1].index(k)]
+        assert (moved > 0.5) == more
+    # a reloaded session holds them too; without a model there are none
+    again = web_session.Session.load(tmp_path / "s", model)
+    assert again.candidates()[0].ground_probability == pytest.approx(session.candidates()[0].ground_probability)
+    web_session._set_candidates(state := {"ground": {}}, cands)
+    assert web_session.Session(tmp_path, state, None).candidates()[0].ground_probability == pytest.approx(
+        cands.ground_probability)

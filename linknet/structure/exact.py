@@ -351,7 +351,9 @@ class ExactSearch:
             sys.setrecursionlimit(limit)
 
     def _passes(self, k: int) -> list[Hypothesis]:
-        top = self._bound(0, 0, 0, False) + self.ground_cap
+        # the best case (floors only: a pass looks this far below it); a mechanism has at least two
+        # pivots, and the first passes look near the most that two of them can bring
+        top = self._bound(0, 0, 0, False) + sum(v for v, _ in self.ground_gains[:2])
         worst = (sum(abs(v) for v in self.evidence) + float(np.abs(self.joint_odds).sum())
                  + len(self.bodies) * max(self.body_prior, self.frame_prior) - float(self.pair_cost.sum())
                  + float(np.abs(self.ground_log_odds).sum()))
@@ -417,8 +419,11 @@ class ExactSearch:
             self._leaf(used, score, counts, moving, frame, chosen)
             return
         reach = score + edges + joints + (0.0 if frame is not None else self.frame_relief)
-        if (reach + self.relief_from[b] + self.ground_cap <= self._kth
-                or reach + self._relief(b, touched) + self._ground_bound(self.joints_from[b] | touched) <= self._kth):
+        if reach + self.relief_from[b] + self.ground_cap <= self._kth:
+            return
+        reach += self._relief(b, touched)
+        if reach + self.ground_cap <= self._kth or (
+                self.ground_gains and reach + self._ground_bound(self.joints_from[b] | touched) <= self._kth):
             return
         body, mask, positive = self.bodies[b], self.mask[b], self.positive_odds
         if used & mask:
@@ -520,6 +525,13 @@ class ExactSearch:
         g2 = 3 * moving - 2 * sum(len(body) for body in bodies) + 2 * len(joints) - self.dof
         if g2 % 2 or g2 // 2 < max(2, len(forced)) or g2 // 2 > self.max_ground:
             return
+        if self.ground_evidence:  # the most the pivots can bring: the forced ones and the best others
+            odds = self.ground_log_odds
+            others = sorted((odds[j] for j in joints if j not in forced and j not in self.not_ground), reverse=True)
+            extra = g2 // 2 - len(forced)
+            reach = score + float(odds[list(forced)].sum()) + float(sum(others[:extra]))
+            if len(others) < extra or reach <= self._kth or (old is not None and old.log_posterior > reach + TIE):
+                return
         hyp = self._valid(used, score, bodies, frame, joints, forced, g2 // 2)
         if hyp is not None and (old is None or hyp.log_posterior > old.log_posterior + TIE
                                 or (hyp.log_posterior >= old.log_posterior - TIE and self._lower(hyp) > self._lower(old))):
