@@ -1,12 +1,21 @@
 """Choose the ground detector's windows and penalty on the training subsets only.
 
     python bench/study_ground.py textbook|sketch [--images 200] [--scales 2,3 2] [--l2 0.01 0.03 0.1]
+    python bench/study_ground.py textbook --whole [--count 24] [--drawn 0 0.5]
 
 Reads the split's cached training images (families or sketchers; the held-out ones and the real
 drawings take no part), detects their joints with the shipped model of the split, and for each
 setting fits the ground detector (:mod:`linknet.vision.ground`) leaving one training family (or
 sketcher) out at a time: the ground AP and the calibration error of the out-of-family scores,
 over every detection and every true joint no detection found. One JSON row a setting.
+
+``--whole``: the whole mechanism with the shipped textbook model on new images of the training
+families (seed 777, as ``bench/study_drawn_frame.py`` draws them), each drawn three ways: the
+frame dashed and no ground symbols, the frame solid and no ground symbols, and the family's own
+look (with its symbols). Per look: top-1 (edges right) and top-1 with the pivots right, without
+the ground evidence and with it for each threshold of ``--drawn``
+(:data:`linknet.pipeline.SYMBOLS_DRAWN`: below it everywhere, a drawing has no ground symbols
+and the evidence is left out; 0: always used).
 """
 from __future__ import annotations
 
@@ -22,6 +31,7 @@ from tqdm import tqdm
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
 
 from linknet.calibration import Platt, expected_calibration_error  # noqa: E402
 from linknet.config import load_config  # noqa: E402
@@ -33,6 +43,7 @@ from linknet.interface.recognize import load_default_model  # noqa: E402
 from linknet.pipeline import detect_joints  # noqa: E402
 from linknet.vision.ground import GroundDetector, ground_samples  # noqa: E402
 from linknet.vision.joints import fit_logistic  # noqa: E402
+from linknet import pipeline  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -41,7 +52,12 @@ def main(argv=None) -> int:
     p.add_argument("--images", type=int, default=200, help="at most this many training images")
     p.add_argument("--scales", nargs="+", default=["2,3", "2"], help="context windows, in joint windows")
     p.add_argument("--l2", type=float, nargs="+", default=[0.01, 0.03, 0.1])
+    p.add_argument("--whole", action="store_true", help="the whole mechanism on the three looks")
+    p.add_argument("--count", type=int, default=24, help="--whole: new images of each look")
+    p.add_argument("--drawn", type=float, nargs="+", default=[0.0, 0.5], help="--whole: SYMBOLS_DRAWN values")
     args = p.parse_args(argv)
+    if args.whole:
+        return whole(args)
     config = load_config(ROOT / "configs" / f"{args.split}.yaml")
     model = load_default_model(args.split)
     families, _ = split_subsets(args.split)
@@ -70,6 +86,45 @@ def main(argv=None) -> int:
                               "leave_family_out_ap": round(average_precision(scores, y, int(y.sum())), 4),
                               "ece": round(expected_calibration_error(platt(scores), y), 4),
                               "seconds": round(time.perf_counter() - t0, 1)}), flush=True)
+    return 0
+
+
+def whole(args) -> int:
+    from dataclasses import replace
+
+    from study_drawn_frame import LOOKS, MECHANISMS, drawn, pivots_right
+
+    from linknet.data.labels import Label
+    from linknet.evaluation.metrics import match_radius, scoring_truth, solution_correct
+    from linknet.fileio import save_image
+    from linknet.vision.prepare import prepare_image
+
+    model = load_default_model(args.split)
+    off = replace(model, config=replace(model.config, optimizer=replace(model.config.optimizer, ground_evidence=False)))
+    families, _ = split_subsets(args.split)
+    variants = [("without", off, None)] + [(f"drawn {t}", model, t) for t in args.drawn]
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        for look in LOOKS:
+            row = {"split": args.split, "look": look, "images": 0}
+            for k in tqdm(range(args.count), desc=look, unit="image"):
+                rgb, linkage, frames = drawn(families[k % len(families)], MECHANISMS[k % len(MECHANISMS)], look, k)
+                path = Path(tmp) / f"{look}_{k}.png"
+                save_image(path, rgb)
+                prep = prepare_image(path)
+                label = Label(image=path.name, width=rgb.shape[1], height=rgb.shape[0], linkage=linkage,
+                              extra={"ground_ground_edges": [list(e) for e in frames]})
+                truth, radius = scoring_truth(label), match_radius(rgb.shape[1], rgb.shape[0])
+                row["images"] += 1
+                for name, m, threshold in variants:
+                    if threshold is not None:
+                        pipeline.SYMBOLS_DRAWN = threshold
+                    top = pipeline.recognize_image(m, prep).solutions[0]
+                    right = solution_correct(top.linkage, truth, radius)
+                    row[f"top1 {name}"] = row.get(f"top1 {name}", 0) + int(right)
+                    row[f"pivots {name}"] = row.get(f"pivots {name}", 0) + int(right and pivots_right(top, truth, radius))
+            print(json.dumps(row), flush=True)
     return 0
 
 

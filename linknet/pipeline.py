@@ -258,6 +258,14 @@ def drawn_evidence(stages, cands: Candidates, grey: np.ndarray, dashed=None) -> 
     return with_ground(cands, grey, config, getattr(stages, "ground_detector", None))
 
 
+#: A drawing whose candidate joints all have a ground probability below this draws no ground
+#: symbols (plotting-library renders, a frame drawn as a line): the search then leaves the ground
+#: evidence out, and the lowest pivots or the dashed frame link decide (without this every pivot
+#: would pay for a symbol that the drawing never draws; chosen on the training families:
+#: ``bench/study_ground.py --whole``).
+SYMBOLS_DRAWN = 0.5
+
+
 def with_ground(cands: Candidates, grey: np.ndarray, config: "OptimizerConfig",
                 detector: GroundDetector | None) -> Candidates:
     """The candidates with each joint's probability of being a ground pivot, read from the
@@ -265,7 +273,10 @@ def with_ground(cands: Candidates, grey: np.ndarray, config: "OptimizerConfig",
     ``optimizer.ground_evidence`` asks for it and ``detector`` is given (else none)."""
     if detector is None or not config.ground_evidence or cands.num_joints == 0:
         return replace(cands, ground_probability=None)
-    return replace(cands, ground_probability=detector.probability(grey, cands.joints))
+    p = detector.probability(grey, cands.joints)
+    if p.max() < SYMBOLS_DRAWN:  # no ground symbol drawn: the ground rules alone decide
+        return replace(cands, ground_probability=None)
+    return replace(cands, ground_probability=p)
 
 
 def with_given_joints(cands: Candidates, config: "OptimizerConfig", calibration: Calibration | None) -> Candidates:

@@ -80,3 +80,27 @@ def test_no_detector_without_folds_to_calibrate_it():
     figures = _figures(2, 400, "capsule_classic")
     dets = _detections(figures, np.random.default_rng(1))
     assert train_ground_detector([g for g, _ in figures], [lb for _, lb in figures], dets, None) is None
+
+
+def test_a_drawing_without_ground_symbols_leaves_the_evidence_out():
+    # where no candidate looks like a ground pivot (p below SYMBOLS_DRAWN everywhere: a plot, a
+    # frame drawn as a line) every pivot would pay for a symbol the drawing never draws; the
+    # search then goes without the term, and the ground rules decide
+    from linknet.candidates import Candidates
+    from linknet.config import OptimizerConfig
+    from linknet.pipeline import SYMBOLS_DRAWN, with_ground
+
+    class Fixed:
+        def __init__(self, p):
+            self.p = np.asarray(p, np.float64)
+
+        def probability(self, grey, xy):
+            return self.p[: len(xy)]
+
+    cands = Candidates(np.array([[10.0, 10.0], [50.0, 10.0], [30.0, 40.0]]), np.ones(3))
+    config = OptimizerConfig(engine="exact")
+    grey = np.ones((60, 60), np.float32)
+    assert with_ground(cands, grey, config, Fixed([0.2, 0.3, 0.1])).ground_probability is None
+    seen = with_ground(cands, grey, config, Fixed([0.2, SYMBOLS_DRAWN + 0.1, 0.1])).ground_probability
+    assert seen == pytest.approx([0.2, SYMBOLS_DRAWN + 0.1, 0.1])
+    assert with_ground(cands, grey, config, None).ground_probability is None
