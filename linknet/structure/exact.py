@@ -351,9 +351,8 @@ class ExactSearch:
             sys.setrecursionlimit(limit)
 
     def _passes(self, k: int) -> list[Hypothesis]:
-        # the best case (floors only: a pass looks this far below it); a mechanism has at least two
-        # pivots, and the first passes look near the most that two of them can bring
-        top = self._bound(0, 0, 0, False) + sum(v for v, _ in self.ground_gains[:2])
+        # the best case, the pivots' evidence included (a pass looks only this far below it)
+        top = self._bound(0, 0, 0, False) + self.ground_cap
         worst = (sum(abs(v) for v in self.evidence) + float(np.abs(self.joint_odds).sum())
                  + len(self.bodies) * max(self.body_prior, self.frame_prior) - float(self.pair_cost.sum())
                  + float(np.abs(self.ground_log_odds).sum()))
@@ -533,7 +532,9 @@ class ExactSearch:
             if len(others) < extra or reach <= self._kth or (old is not None and old.log_posterior > reach + TIE):
                 return
         hyp = self._valid(used, score, bodies, frame, joints, forced, g2 // 2)
-        if hyp is not None and (old is None or hyp.log_posterior > old.log_posterior + TIE
+        if hyp is None or hyp.log_posterior <= self._kth:  # its pivots' evidence brought it below
+            return
+        if (old is None or hyp.log_posterior > old.log_posterior + TIE
                                 or (hyp.log_posterior >= old.log_posterior - TIE and self._lower(hyp) > self._lower(old))):
             # one answer per edge set: the most probable; of equals (the same loop with another
             # link as the drawn frame), the one whose pivots lie lowest in the image
