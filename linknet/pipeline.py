@@ -273,10 +273,15 @@ def with_ground(cands: Candidates, grey: np.ndarray, config: "OptimizerConfig",
     ``optimizer.ground_evidence`` asks for it and ``detector`` is given (else none)."""
     if detector is None or not config.ground_evidence or cands.num_joints == 0:
         return replace(cands, ground_probability=None)
-    p = detector.probability(grey, cands.joints)
-    if p.max() < SYMBOLS_DRAWN:  # no ground symbol drawn: the ground rules alone decide
-        return replace(cands, ground_probability=None)
-    return replace(cands, ground_probability=p)
+    return replace(cands, ground_probability=drawn_ground(detector.probability(grey, cands.joints)))
+
+
+def drawn_ground(probability) -> np.ndarray | None:
+    """The joints' ground probabilities where the drawing has ground symbols (some joint at
+    least :data:`SYMBOLS_DRAWN`), else None: the ground rules alone decide."""
+    if probability is None or len(probability) == 0 or np.max(probability) < SYMBOLS_DRAWN:
+        return None
+    return np.asarray(probability, np.float64)
 
 
 def with_given_joints(cands: Candidates, config: "OptimizerConfig", calibration: Calibration | None) -> Candidates:

@@ -104,3 +104,14 @@ def test_a_drawing_without_ground_symbols_leaves_the_evidence_out():
     seen = with_ground(cands, grey, config, Fixed([0.2, SYMBOLS_DRAWN + 0.1, 0.1])).ground_probability
     assert seen == pytest.approx([0.2, SYMBOLS_DRAWN + 0.1, 0.1])
     assert with_ground(cands, grey, config, None).ground_probability is None
+
+
+def test_serve_takes_the_ground_evidence_as_the_recognizer_does():
+    # a session's joints, none of which reaches SYMBOLS_DRAWN: no symbols, no evidence
+    from linknet.interface.web.session import _ground_evidence
+    from linknet.pipeline import SYMBOLS_DRAWN
+
+    low = [{"ground_p": 0.1}, {"ground_p": SYMBOLS_DRAWN - 0.01}]
+    assert _ground_evidence(low) is None
+    assert _ground_evidence(low + [{"ground_p": 0.9}]) == pytest.approx([0.1, SYMBOLS_DRAWN - 0.01, 0.9])
+    assert _ground_evidence(low + [{"ground_p": None}]) is None

@@ -601,9 +601,12 @@ def _view(rgb: np.ndarray) -> np.ndarray:
 
 
 def _ground_evidence(joints: list[dict]) -> np.ndarray | None:
-    """The joints' ground probabilities (``ground_p``) where every joint has one, else None."""
+    """The joints' ground probabilities (``ground_p``) where every joint has one and the drawing
+    has ground symbols (:func:`linknet.pipeline.drawn_ground`, as the recognizer takes them), else None."""
+    from linknet.pipeline import drawn_ground
+
     values = [j.get("ground_p") for j in joints]
-    return None if not values or any(v is None for v in values) else np.array(values, np.float64)
+    return None if any(v is None for v in values) else drawn_ground(np.array(values, np.float64))
 
 
 def _set_candidates(state: dict, cands: Candidates) -> None:
