@@ -58,7 +58,8 @@ def heatmap_overlay(image: np.ndarray, heatmap: np.ndarray, alpha: float = 0.55)
 
 def draw_candidates(image: np.ndarray, candidates: Candidates, edges: bool = True) -> np.ndarray:
     """Figures 4 and 7: joint candidates as circles and connections as lines, both thicker and
-    more yellow the more confident the detector is."""
+    more yellow the more confident the detector is; a candidate more likely a ground pivot than
+    not (``ground_probability``, the ground symbols read) with a cyan triangle under it."""
     canvas = _canvas(image)
     draw = ImageDraw.Draw(canvas)
     s = _scale(canvas.size)
@@ -72,6 +73,12 @@ def draw_candidates(image: np.ndarray, candidates: Candidates, edges: bool = Tru
     for (x, y), u in zip(candidates.joints, unit):
         r = s * (7 + 5 * u)
         draw.ellipse([x - r, y - r, x + r, y + r], outline=cmap(u), width=max(1, int(round(s * (1 + 3 * u)))))
+    ground = candidates.ground_probability
+    for (x, y), p in zip(candidates.joints, ground if ground is not None else ()):
+        if p >= 0.5:
+            top, side = y + s * 13, s * 9
+            draw.polygon([(x, top), (x - side, top + 1.6 * side), (x + side, top + 1.6 * side)],
+                         outline=(0, 170, 210), width=max(1, int(round(s * (1 + 2 * p)))))
     return np.asarray(canvas)
 
 

@@ -18,6 +18,14 @@ def test_drawings_mark_the_joints():
     cands = Candidates(lk.joints, [1.0, 0.5, 2.0, 0.1], [[0, 1], [1, 2]], [0.3, 1.2])
     out = draw_candidates(img, cands)
     assert np.any(out[80, 100 - 12: 100 + 12] != out[5, 5])
+    # a candidate read as a ground pivot gets a triangle under it; one read as none does not
+    from dataclasses import replace
+
+    marked = draw_candidates(img, replace(cands, ground_probability=np.full(cands.num_joints, 0.9)))
+    unmarked = draw_candidates(img, replace(cands, ground_probability=np.full(cands.num_joints, 0.1)))
+    x, y = cands.joints[0].astype(int)
+    below = (slice(y + 12, y + 40), slice(x - 15, x + 16))
+    assert np.any(marked[below] != out[below]) and np.array_equal(unmarked, out)
 
 
 def test_heatmap_and_row():
