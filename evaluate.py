@@ -2,12 +2,15 @@
 
     python evaluate.py --split textbook [--conditions 5|all|1,5] [--out OUT] [--logdir LOGDIR]
     python evaluate.py --data DIR --out OUT [--checkpoint CKPT | --style textbook|sketch]
+    python evaluate.py --held-out textbook|sketch [--checkpoint CKPT | --style textbook|sketch]
 
 ``--split``: for each of the split's three test subsets, detectors are trained on the other
 subsets only, and every test image is scored for joint AP (SVM, CSVM, SVM+FG, CSVM+FG), body AP
 (SVM4, SVM2, |d_g|, |t_g| with SVM+FG and CSVM+FG joints) and, per requested condition of
 Table 5, the optimization metrics (solvable, solved, top-1/top-5, user effort ratio).
 ``--data``: no training; the given (or shipped) model on every image of a SPEC dataset.
+``--held-out``: the same on the split's three held-out subsets (what ``--split`` tests on; the
+shipped models are trained on the other subsets only).
 
 Both write OUT/results.json, OUT/report.md with PNG charts, TensorBoard logs (``--logdir``,
 default OUT/tb), and cache each finished image under OUT/cache so that a killed run resumes.
@@ -24,7 +27,7 @@ from pathlib import Path
 import torch
 
 from linknet.config import config_to_dict, load_config, save_config
-from linknet.data.datasets import cached_split
+from linknet.data.datasets import cached_split, split_subsets
 from linknet.data.labels import load_dataset
 from linknet.errors import LinknetError
 from linknet.evaluation.metrics import scoring_truth
@@ -58,6 +61,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     what = p.add_mutually_exclusive_group(required=True)
     what.add_argument("--split", choices=["textbook", "sketch"], help="the paper's protocol on a generated split")
     what.add_argument("--data", help="a SPEC dataset folder (images/, labels/) to evaluate a trained model on")
+    what.add_argument("--held-out", choices=["textbook", "sketch"],
+                      help="a trained model on the split's held-out subsets (the images --split tests on; "
+                           "the shipped models never train on them)")
     p.add_argument("--out", help="output folder (default: runs/eval-SPLIT or runs/eval-DATANAME)")
     p.add_argument("--logdir", help="TensorBoard log folder (default: OUT/tb)")
     p.add_argument("--config", help="YAML config (default: configs/SPLIT.yaml where it exists)")
@@ -67,8 +73,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--train-images", type=int, help="training images per held-out subset, drawn from "
                                                     "the other subsets (default: the config's "
                                                     "evaluate.train_images; 0 = all, the paper's protocol)")
-    p.add_argument("--checkpoint", help="--data: a model checkpoint (default: the shipped model of --style)")
-    p.add_argument("--style", choices=["textbook", "sketch"], default="textbook", help="--data: which shipped model")
+    p.add_argument("--checkpoint", help="--data, --held-out: a model checkpoint (default: the shipped model of --style)")
+    p.add_argument("--style", choices=["textbook", "sketch"], default=None,
+                   help="--data, --held-out: which shipped model (default: textbook; --held-out: the split's)")
     p.add_argument("--ground-ground-edges", choices=["keep", "optional", "drop"],
                    help="how labelled frame links between ground pivots are scored (default: the config's)")
     p.add_argument("--engine", choices=ENGINES.names(),
@@ -147,20 +154,27 @@ def split_main(args, executor=None) -> tuple[Path, Path]:
 def data_main(args, executor=None) -> tuple[Path, Path]:
     """``--data``: a trained model on a SPEC dataset; returns the output folder and the report."""
     start, start_cpu = time.perf_counter(), time.process_time()
-    data = Path(args.data)
-    out = Path(args.out or f"runs/eval-{data.resolve().name}")
+    args.style = args.style or args.held_out or "textbook"
     model = load_model(args.checkpoint) if args.checkpoint else load_default_model(args.style)
+    if args.held_out:
+        data = cached_split(args.held_out, model.config, progress=not args.no_progress)
+        held_out = split_subsets(args.held_out)[1]
+        samples = [s for s in load_dataset(data) if s.label.subset in held_out]
+        out = Path(args.out or f"runs/eval-held-out-{args.held_out}")
+    else:
+        data = Path(args.data)
+        samples = load_dataset(data)
+        out = Path(args.out or f"runs/eval-{data.resolve().name}")
     if args.engine:
         model = replace(model, config=replace(model.config, optimizer=replace(model.config.optimizer,
                                                                               engine=args.engine)))
     config = _with_eval(model.config, args)
-    samples = load_dataset(data)
     ev = config.evaluate
     check_cache_key(out, {"checkpoint": str(Path(args.checkpoint).resolve()) if args.checkpoint else f"shipped {args.style}",
                           "seed": args.seed, "match_radius": ev.match_radius,
                           "ground_ground_edges": ev.ground_ground_edges, "ghost_joints": ev.ghost_joints,
                           "optimizer": config_to_dict(config.optimizer)})
-    print(f"evaluate: {len(samples)} images of {data} with {args.checkpoint or f'the shipped {args.style} model'}"
+    print(f"evaluate: {len(samples)} images of {data}{' (held-out subsets)' if args.held_out else ''} with {args.checkpoint or f'the shipped {args.style} model'}"
           f", {describe_search(config.optimizer)}, ground-ground edges '{ev.ground_ground_edges}', "
           f"ghost joints '{ev.ghost_joints}' -> {out}", file=sys.stderr)
     results, records = evaluate_dataset(

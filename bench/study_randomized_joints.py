@@ -19,7 +19,6 @@ import json
 import sys
 import tempfile
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +31,7 @@ from linknet.data.datasets import cached_split, generate_randomized, split_subse
 from linknet.data.labels import load_dataset  # noqa: E402
 from linknet.evaluation.metrics import match_radius, scoring_truth  # noqa: E402
 from linknet.evaluation.protocol import detection_summary, joint_record  # noqa: E402
-from linknet.mechanics.linkage import Linkage  # noqa: E402
+from linknet.pipeline import at_working_scale as working_scale  # noqa: E402
 from linknet.pipeline import detect_joints, train_joints  # noqa: E402
 from linknet.vision.prepare import prepare_image  # noqa: E402
 
@@ -41,17 +40,8 @@ PROBE = ROOT / "data" / "probe-plot_dashed_frame"
 
 
 def at_working_scale(samples):
-    """``(grey, label)`` of each sample as recognition sees it: the image read and resized to the
-    working scale, the label's points moved with it."""
-    out = []
-    for s in samples:
-        prep = prepare_image(s.image_path)
-        lk = s.label.linkage
-        moved = Linkage(prep.to_working(lk.joints), lk.edges, lk.ground)
-        extra = prep.to_working(s.label.extra_points) if len(s.label.extra_points) else s.label.extra_points
-        out.append((prep.grey, replace(s.label, linkage=moved, extra_points=extra, width=prep.grey.shape[1],
-                                       height=prep.grey.shape[0])))
-    return out
+    """``(grey, label)`` of each sample as recognition sees it (:func:`linknet.pipeline.at_working_scale`)."""
+    return list(zip(*working_scale(samples))) if samples else []
 
 
 def score(detector, config, samples) -> dict:

@@ -7,6 +7,10 @@ data:
 joints:
   method: csvm
   foreground: true
+learned:
+  # Past the paper (issue 15): a small network's pin heat map, trained on 1000 images of the
+  # randomized family (never this split's), fused with g1's candidates (linknet.vision.learned)
+  enabled: true
 foreground:
   fill_holes: true   # section 5.1.2: filling holes helps on sketches
 bodies:

@@ -9,6 +9,10 @@ joints:
   foreground: true
   # Past the paper: train on every image also at 0.8x and 1.25x (pins of every size).
   scales: [0.8, 1.0, 1.25]
+learned:
+  # Past the paper (issue 15): a small network's pin heat map, trained on 1000 images of the
+  # randomized family (never this split's), fused with g1's candidates (linknet.vision.learned)
+  enabled: true
 foreground:
   fill_holes: false
 bodies:

@@ -1,7 +1,7 @@
 """Configuration: one frozen dataclass per pipeline stage, loaded from YAML.
 
 A config file has one section per stage (``data``, ``generator``, ``render``, ``features``,
-``joints``, ``foreground``, ``bodies``, ``optimizer``, ``train``, ``evaluate``). Every key is
+``joints``, ``learned``, ``foreground``, ``bodies``, ``optimizer``, ``train``, ``evaluate``). Every key is
 checked: an unknown key or a value of the wrong type is a one-line error that names the file and
 the key. Missing keys take the defaults below. The resolved config is written beside every output
 and travels inside every checkpoint.
@@ -102,6 +102,20 @@ class JointConfig:
     hard_negative_threshold: float = -1.0
     weight_holdout: float = 0.2      # fraction of training images whose proposals fit CSVM weights
     match_radius: float = MATCH_FRACTION  # of the diagonal: a held-out proposal is a true joint
+
+
+@dataclass(frozen=True)
+class LearnedConfig:
+    """The learned pin detector fused with g1 (linknet.vision.learned, issue 15): a small network
+    trained on images of the randomized family drawn for it (never the split's own images), whose
+    candidates and logits join the HOG detector's through a logistic fitted on the training images."""
+
+    enabled: bool = False
+    images: int = 1000               # randomized images it learns from (cached under data.cache_dir)
+    seed: int = 5                    # of those images
+    epochs: int = 6
+    width: int = 24                  # channels of the network's first stage
+    crop: int = 192                  # training patches, in network-input pixels (twice in working pixels)
 
 
 @dataclass(frozen=True)
@@ -206,6 +220,7 @@ class Config:
     render: RenderConfig = field(default_factory=RenderConfig)
     features: FeatureConfig = field(default_factory=FeatureConfig)
     joints: JointConfig = field(default_factory=JointConfig)
+    learned: LearnedConfig = field(default_factory=LearnedConfig)
     foreground: ForegroundConfig = field(default_factory=ForegroundConfig)
     bodies: BodyConfig = field(default_factory=BodyConfig)
     optimizer: OptimizerConfig = field(default_factory=OptimizerConfig)

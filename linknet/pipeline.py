@@ -54,6 +54,7 @@ from linknet.vision.foreground import filter_by_mask, foreground_mask
 from linknet.vision.geodesic import dash_reader
 from linknet.vision.ground import GroundDetector, train_ground_detector
 from linknet.vision.joints import JOINT_METHODS, JointDetector, JointVariant, joint_variants, train_joint_detector
+from linknet.vision.learned import FusedJointDetector, fit_fusion, train_learned_detector
 from linknet.vision.prepare import (  # noqa: F401  (the pipeline's first stage, re-exported)
     MIN_INPUT_SIDE,
     MIN_WORKING_SIDE,
@@ -70,7 +71,9 @@ CHECKPOINT_FORMAT = "linknet-model"
 CHECKPOINT_VERSION = 3
 #: config keys added since checkpoint version 3 began, with the value that reproduces what a
 #: checkpoint trained before them did (its config lacks them; config_from_dict takes the default)
-ADDED_KEYS = {"optimizer.edge_evidence": "marginal", "optimizer.ground_evidence": True}
+#: (a whole section added: the defaults of its keys that matter)
+ADDED_KEYS = {"optimizer.edge_evidence": "marginal", "optimizer.ground_evidence": True,
+              "learned": {"enabled": False}}
 
 
 @dataclass(eq=False)
@@ -478,17 +481,72 @@ def fold_config(config: Config) -> Config:
     return replace(config, joints=replace(config.joints, scales=(1.0,)))
 
 
-def train(images: list[np.ndarray], labels: list, config: Config, progress: bool = False) -> Model:
-    """Fit g1 on every image, and g2 by stacked k-fold learning on out-of-fold joint detections."""
+def at_working_scale(samples) -> tuple[list[np.ndarray], list]:
+    """SPEC samples read as ``linknet recognize`` reads an image (the working scale), with their
+    labels' points moved with them: ``(grey images, labels)``."""
+    images, labels = [], []
+    for sample in samples:
+        prep = prepare_image(sample.image_path)
+        lab = sample.label
+        moved = Linkage(prep.to_working(lab.linkage.joints), lab.linkage.edges, lab.linkage.ground)
+        extra = prep.to_working(lab.extra_points) if len(lab.extra_points) else lab.extra_points
+        images.append(prep.grey)
+        labels.append(replace(lab, linkage=moved, extra_points=extra, width=prep.grey.shape[1],
+                              height=prep.grey.shape[0]))
+    return images, labels
+
+
+def randomized_training_set(config: Config, progress: bool = False) -> tuple[list[np.ndarray], list]:
+    """The randomized family's images the learned pin detector learns from (``learned.images``
+    of seed ``learned.seed``, cached under ``data.cache_dir``), at working scale."""
+    from linknet.data.datasets import cached_randomized
+    from linknet.data.labels import load_dataset
+
+    return at_working_scale(load_dataset(cached_randomized(config, config.learned.images, config.learned.seed,
+                                                           progress)))
+
+
+def train_fused_joints(joints: JointDetector, images: list[np.ndarray], labels: list, config: Config,
+                       progress: bool = False, log=None) -> FusedJointDetector:
+    """The learned pin detector of ``config.learned`` (trained on the randomized family) fused
+    with the HOG detector ``joints``: the fusion's logistic fitted on the training images'
+    merged candidates, as the recognizer's stages see them (foreground filter included)."""
+    c = config.learned
+    net_images, net_labels = randomized_training_set(config, progress)
+    net = train_learned_detector(net_images, net_labels, epochs=c.epochs, crop=c.crop, width=c.width,
+                                 seed=c.seed, progress=progress, log=log)
+    del net_images
+    net.nms_radius = joints.nms_radius
+    stages = build_stages(config, joints)
+
+    def parts(fused, grey):
+        mask = foreground_mask(grey, **stages.foreground) if stages.foreground is not None else None
+        return fused.parts(grey, mask, stages.use_context, stages.proposal_threshold)
+
+    weights, stats = fit_fusion(joints, net, images, labels, parts, config.evaluate.match_radius, progress)
+    fused = FusedJointDetector(joints, net, weights)
+    fused.training = {**stats, "net": dict(net.training)}
+    return fused
+
+
+def train(images: list[np.ndarray], labels: list, config: Config, progress: bool = False, log=None) -> Model:
+    """Fit g1 on every image (fused with the learned pin detector where ``learned.enabled``),
+    and g2 by stacked k-fold learning on out-of-fold joint detections. ``log(step, losses)``:
+    the learned detector's training losses, batch by batch."""
     joints = train_joints(images, labels, config, progress=progress)
+    fused = train_fused_joints(joints, images, labels, config, progress, log) if config.learned.enabled else None
+
+    def with_net(det):  # a fold's HOG detector, fused as the final one is (one network, one fit)
+        return det if fused is None else FusedJointDetector(det, fused.net, fused.weights, fused.floor)
+
     folds = fold_config(config)
     bodies = train_body_detector(
         images, labels,
         train_joints=lambda ims, lbs: train_joints(ims, lbs, folds),
-        detect=lambda det, grey: detect_joints(det, grey, config),
+        detect=lambda det, grey: detect_joints(with_net(det), grey, config),
         seed=config.train.seed, progress=progress, **body_training_options(config.bodies))
     ground = train_ground_detector(images, labels, bodies.training["detections"], bodies.training["fold"])
-    return Model(config, joints, bodies, bodies.training.get("calibration"), ground)
+    return Model(config, fused or joints, bodies, bodies.training.get("calibration"), ground)
 
 
 @dataclass(eq=False)
@@ -572,6 +630,14 @@ def train_subset_detectors(images: list[np.ndarray], labels: list, config: Confi
 # --------------------------------------------------------------------------- checkpoints
 
 
+def _joint_states(joints) -> dict:
+    """The checkpoint entries of g1: ``joints`` (the HOG detector) and, where it is fused with
+    the learned pin detector, ``learned`` (the network, the fusion's weights)."""
+    if isinstance(joints, FusedJointDetector):
+        return {"joints": joints.hog.to_state(), "learned": joints.to_state()}
+    return {"joints": joints.to_state()}
+
+
 def save_model(model: Model, path: str | os.PathLike) -> Path:
     """One checkpoint: every detector's weights and the resolved config, written atomically."""
     state = {
@@ -579,7 +645,7 @@ def save_model(model: Model, path: str | os.PathLike) -> Path:
         "version": CHECKPOINT_VERSION,
         "linknet": __version__,
         "config": config_to_dict(model.config),
-        "joints": model.joints.to_state(),
+        **_joint_states(model.joints),
         "bodies": model.bodies.to_state(),
         "calibration": model.calibration.to_state() if model.calibration is not None else None,
         "ground": model.ground.to_state() if model.ground is not None else None,
@@ -610,7 +676,7 @@ def model_fingerprint(model: Model) -> str:
         else:
             digest.update(repr(value).encode())
 
-    parts = {"config": config_to_dict(model.config), "joints": model.joints.to_state(),
+    parts = {"config": config_to_dict(model.config), **_joint_states(model.joints),
              "bodies": model.bodies.to_state(),
              "calibration": model.calibration.to_state() if model.calibration is not None else None}
     if model.ground is not None:  # a model without one keeps the fingerprint it had before it
@@ -644,6 +710,8 @@ def load_model(path: str | os.PathLike) -> Model:
         raise LinknetError(f"checkpoint config does not match this code ({e})", path) from None
     try:
         joints = JointDetector.from_state(state["joints"])
+        if state.get("learned"):
+            joints = FusedJointDetector.from_state(joints, state["learned"])
         bodies = BodyDetector.from_state(state["bodies"])
         calibration = Calibration.from_state(state["calibration"]) if state.get("calibration") else None
         ground = GroundDetector.from_state(state["ground"]) if state.get("ground") else None

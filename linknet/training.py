@@ -27,6 +27,7 @@ from linknet.evaluation.protocol import (
 )
 from linknet.evaluation.report import add_pr_curve, reliability_image
 from linknet.fileio import ensure_dir, load_grey
+from linknet.vision.learned import FusedJointDetector
 from linknet.pipeline import candidates, save_model, train
 
 
@@ -113,9 +114,13 @@ def run_training(config: Config, progress: bool = False) -> dict:
     images = [load_grey(s.image_path) for s in train_samples]
     labels = [s.label for s in train_samples]
     t0 = time.time()
-    model = train(images, labels, config, progress=progress)
+    net_losses: list[dict] = []  # the learned pin detector's, batch by batch (learned.enabled)
+    model = train(images, labels, config, progress=progress, log=lambda step, losses: net_losses.append(losses))
     seconds = time.time() - t0
     writer = SummaryWriter(log_dir=str(out))
+    for step, losses in enumerate(net_losses):
+        for key, value in losses.items():
+            writer.add_scalar(f"train/learned/{key}", value, step)
     body_stats = {k: v for k, v in (getattr(model.bodies, "training", None) or {}).items()
                   if k in ("losses", "train_ap")}
     if model.calibration is not None:  # the out-of-fold fit of the Platt maps
@@ -128,6 +133,10 @@ def run_training(config: Config, progress: bool = False) -> dict:
                 writer.add_scalar(tag, v, step)
     summary = {"train_images": len(train_samples), "train_seconds": round(seconds, 1)}
     summary.update({f"ground_{k}": round(float(v), 4) for k, v in ground_stats.items() if k in ("oof_ap", "oof_ece")})
+    if isinstance(model.joints, FusedJointDetector):
+        summary["learned_seconds"] = round(model.joints.net.training.get("seconds", 0.0), 1)
+        summary["learned_final_loss"] = round(model.joints.net.training.get("final_loss") or 0.0, 4)
+        summary["fusion_weights"] = [round(w, 4) for w in model.joints.weights]
     if config.train.validate and val_samples:
         summary.update({f"val_{k}": round(v, 4) for k, v in validation_curves(model, val_samples, writer).items()})
     writer.close()

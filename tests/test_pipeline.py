@@ -76,12 +76,17 @@ def test_a_checkpoint_from_before_an_added_key_loads_as_it_was_trained(tmp_path)
     defaults = config_to_dict(Config())
     state = torch.load(save_model(_model(), tmp_path / "m.pt"), weights_only=True)
     for key, value in ADDED_KEYS.items():
+        if "." not in key:  # a whole section
+            assert value.items() <= defaults[key].items()
+            del state["config"][key]
+            continue
         section, name = key.split(".")
         assert defaults[section][name] == value
         del state["config"][section][name]
     torch.save(state, tmp_path / "before.pt")
     model = load_model(tmp_path / "before.pt")
     assert model.config.optimizer.edge_evidence == "marginal"
+    assert not model.config.learned.enabled
 
 
 def test_fold_detectors_train_on_the_images_as_they_are():
@@ -219,3 +224,23 @@ def test_edges_given_their_joints_where_the_config_asks():
     with pytest.raises(ValueError, match="conditional probability"):
         Candidates(c.joints, c.joint_confidence, c.edges, c.edge_confidence, c.joint_probability,
                    c.edge_probability, None, [0.5, 1.0])
+
+
+def test_evaluate_held_out_scores_a_model_on_the_split_test_subsets(tiny_model, tmp_path):
+    """``evaluate.py --held-out textbook``: the model on the split's three held-out families only
+    (the split as the model's config draws it, cached under its data.cache_dir)."""
+    from linknet.data.render import TEST_FAMILIES
+
+    checkpoint, _ = tiny_model
+    model = load_model(checkpoint)
+    config = replace(model.config, render=replace(model.config.render, textbook_count=10),
+                     data=replace(model.config.data, cache_dir=str(tmp_path / "cache")))
+    small = save_model(replace(model, config=config), tmp_path / "small.pt")
+    spec = importlib.util.spec_from_file_location("evaluate_script", ROOT / "evaluate.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    out = tmp_path / "eval"
+    assert script.main(["--held-out", "textbook", "--out", str(out), "--checkpoint", str(small), "--no-progress"]) == 0
+    predicted = sorted(p.stem for p in (out / "predictions").glob("*.json"))
+    assert predicted and all(name.rsplit("_", 1)[0] in TEST_FAMILIES for name in predicted)
+    assert read_json(out / "results.json")["images"] == len(predicted) == 3

@@ -39,6 +39,32 @@ def test_train_script_writes_a_loadable_checkpoint(tiny_dataset, tmp_path):
     assert any(p.name.startswith("events.out.tfevents") for p in run.iterdir())
 
 
+def test_train_script_fuses_the_learned_pin_detector(tiny_dataset, tmp_path):
+    """learned.enabled: the network learns from randomized images drawn into the cache, the
+    fusion is fitted, its losses reach TensorBoard and the checkpoint loads as a fused g1."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    from linknet.vision.learned import FusedJointDetector
+
+    subsets = sorted({s.label.subset for s in load_dataset(tiny_dataset)})
+    run = tmp_path / "run"
+    cmd = [sys.executable, str(ROOT / "train.py"),
+           "--set", f"data.dataset={tiny_dataset}", "--set", f"data.test_subsets=[{subsets[0]}]",
+           "--set", f"train.out={run}", "--set", "bodies.folds=2", "--set", "joints.method=svm",
+           "--set", "joints.hard_negative_rounds=0", "--set", "train.threads=1", "--set", "train.validate=false",
+           "--set", "learned.enabled=true", "--set", "learned.images=4", "--set", "learned.epochs=2",
+           "--set", "learned.width=8", "--set", f"data.cache_dir={tmp_path / 'cache'}"]
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "fusion_weights:" in done.stdout and "learned_final_loss:" in done.stdout
+    assert any(p.name.startswith("randomized-") for p in (tmp_path / "cache").iterdir())
+    model = load_model(run / "model.pt")
+    assert isinstance(model.joints, FusedJointDetector) and model.joints.net.training["images"] == 4
+    events = EventAccumulator(str(run))
+    events.Reload()
+    assert len(events.Scalars("train/learned/loss")) == model.joints.net.training["steps"]
+
+
 def test_train_script_rejects_unknown_keys(tmp_path):
     done = subprocess.run([sys.executable, str(ROOT / "train.py"), "--set", "joints.bogus=1"],
                           capture_output=True, text=True, cwd=tmp_path, timeout=120)

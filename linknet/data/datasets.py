@@ -168,13 +168,39 @@ def randomized_samples(config: Config, count: int, seed: int = 0):
         yield f"{randomized.FAMILY}_{index:05d}", randomized.FAMILY, rendering, mech
 
 
+def _randomized_key(config: Config, count: int, seed: int) -> dict:
+    return {"randomized": int(count), "seed": int(seed), "generator": config_to_dict(config.generator),
+            "render": config_to_dict(config.render), "versions": _versions()}
+
+
 def generate_randomized(out: str | os.PathLike, config: Config, count: int, seed: int = 0,
                         progress: bool = True) -> Path:
     """A SPEC dataset of ``count`` images of the randomized family."""
-    key = {"randomized": int(count), "seed": int(seed), "generator": config_to_dict(config.generator),
-           "render": config_to_dict(config.render), "versions": _versions()}
+    key = _randomized_key(config, count, seed)
     return write_generated(out, randomized_samples(config, count, seed), count, config, key,
                            f"generate {randomized.FAMILY}", progress)
+
+
+def cached_randomized(config: Config, count: int, seed: int, progress: bool = False) -> Path:
+    """``count`` images of the randomized family of ``seed`` under ``config.data.cache_dir``,
+    generated only when missing or out of date (as :func:`cached_split`)."""
+    key = _randomized_key(config, count, seed)
+    path = Path(config.data.cache_dir) / f"{randomized.FAMILY}-{split_hash(key)}"
+    if _stamped(path, key):
+        return path
+    return write_generated(path, randomized_samples(config, count, seed), count, config, key,
+                           f"generate {randomized.FAMILY}", progress)
+
+
+def _stamped(path: Path, key: dict) -> bool:
+    """Whether ``path`` holds the generated dataset of ``key`` (its stamp intact and matching)."""
+    stamp = path / "dataset.json"
+    if stamp.is_file():
+        try:
+            return read_json(stamp).get("hash") == split_hash(key)
+        except LinknetError:
+            pass  # a damaged stamp: make it again
+    return False
 
 
 def write_generated(out: str | os.PathLike, samples, count: int, config: Config, key: dict, desc: str,
@@ -220,11 +246,6 @@ def cached_split(split: str, config: Config, progress: bool = False) -> Path:
     """
     key = split_key(split, config)
     path = Path(config.data.cache_dir) / f"{split}-{split_hash(key)}"
-    stamp = path / "dataset.json"
-    if stamp.is_file():
-        try:
-            if read_json(stamp).get("hash") == split_hash(key):
-                return path
-        except LinknetError:
-            pass  # a damaged stamp: make the split again
+    if _stamped(path, key):
+        return path
     return generate_split(split, path, config, progress=progress)

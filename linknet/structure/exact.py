@@ -606,10 +606,10 @@ def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int 
     """h3 by the exact engine: the ``config.k_best`` most probable mechanisms, best first.
 
     Deterministic (``seed`` is recorded only, or seeds the fallback); one :class:`RunResult` holds
-    the answers. Where the budget :data:`MAX_NODES` runs out before any valid mechanism is
-    found (dense candidate graphs of many confident false joints), the search runs again on the
+    the answers. Where the budget :data:`MAX_NODES` runs out before ``k_best`` valid mechanisms
+    are found (dense candidate graphs of many confident false joints), the search runs again on the
     6 and on the 8 most probable candidate joints alone (:data:`STRONGEST`) and their answers
-    are merged by log posterior; where neither finds one NSGA-II (:data:`FALLBACK_ENGINE`, five
+    are merged with those found by log posterior; where none finds one NSGA-II (:data:`FALLBACK_ENGINE`, five
     runs, its default ordering) gives the answers. ``extra["fallback"]`` says which
     ("strongest", "fast"). Where no hypothesis meets the constraints at all, the one
     answer is the evidence alone, marked infeasible: every candidate edge more likely true
@@ -650,12 +650,13 @@ def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int 
         for lp, sol in scored:
             solutions.append(sol)
             extra["log_posterior"].append(lp)
-        if not solutions and search.exhausted:
-            # the budget ran out before any valid mechanism: the searches on the most probable
-            # joints alone, their answers merged by log posterior (each may run out too, and
-            # then its answers are not the best it holds), then the paper's search
+        if len(solutions) < config.k_best and search.exhausted:
+            # the budget ran out before k valid mechanisms: the searches on the most probable
+            # joints alone, their answers merged with those found by log posterior (each may run
+            # out too, and then its answers are not the best it holds), then the paper's search
             order = np.argsort(-search.joint_odds_array, kind="stable")
-            merged: dict = {}
+            merged: dict = {candidate_edges(sol): (lp, sol) for lp, sol in scored}
+            found = len(merged)
             for size in STRONGEST:
                 for lp, sol in _near_search(candidates, config, held, order[:size]):
                     key = candidate_edges(sol)
@@ -664,7 +665,7 @@ def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int 
             scored = sorted(merged.values(), key=lambda t: -t[0])[:config.k_best]
             solutions = [sol for _, sol in scored]
             extra["log_posterior"] = [lp for lp, _ in scored]
-            if scored:
+            if len(merged) > found:
                 extra["fallback"] = "strongest"
         if not solutions and search.exhausted:
             fallback = optimize(candidates, replace(config, engine=FALLBACK_ENGINE), seed)

@@ -414,9 +414,37 @@ class JointDetector(nn.Module):
         return torch.stack([self.descriptors_at(votes, c, k) @ self.weight[k] + self.bias[k]
                             for k in range(len(self.geometries))], 1).numpy()
 
+    def _use_context(self, use_context: bool | None) -> bool:
+        if use_context is None:
+            return self.has_context
+        if use_context and not self.has_context:
+            raise LinknetError(f"this joint detector has no context classifiers (method {self.method!r})",
+                               "joints.method")
+        return bool(use_context)
+
+    def _combined(self, votes: Tensor, centres: Tensor, root: Tensor) -> Tensor:
+        """The CSVM's fitted combination of the root distance ``root`` and the context
+        classifiers' distances at ``centres`` ``(K, 2)``."""
+        d = torch.stack([root] + [self.descriptors_at(votes, centres, k) @ self.weight[k] + self.bias[k]
+                                  for k in range(1, len(self.geometries))], 1)
+        return d @ self.combination + self.combination_bias
+
+    @torch.no_grad()
+    def confidence_at(self, votes: Tensor, xy: np.ndarray, use_context: bool | None = None) -> np.ndarray:
+        """The confidence :meth:`detect` would report for windows centred at ``xy`` ``(K, 2)``
+        (pixel centres at ``+ 0.5``, as it reports them), from the image's :meth:`votes`."""
+        xy = np.asarray(xy, np.float64).reshape(-1, 2)
+        if not len(xy):
+            return np.zeros(0)
+        h, w = votes.shape[-2] - 2 * self.pad - self.stride, votes.shape[-1] - 2 * self.pad - self.stride
+        centres = torch.as_tensor(np.clip(np.round(xy + 0.5), 0, [w - 1, h - 1]), dtype=torch.long)
+        root = self.descriptors_at(votes, centres, 0) @ self.weight[0] + self.bias[0]
+        conf = self._combined(votes, centres, root) if self._use_context(use_context) else root
+        return conf.to(torch.float64).numpy()
+
     @torch.no_grad()
     def detect(self, grey: np.ndarray, mask: np.ndarray | None = None, use_context: bool | None = None,
-               threshold: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+               threshold: float = 0.0, votes: Tensor | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Joint candidates of one image.
 
         Args:
@@ -426,6 +454,7 @@ class JointDetector(nn.Module):
             use_context: re-score with the context classifiers; None: when ``method="csvm"``.
                 False on a CSVM gives its root classifier alone (the plain SVM).
             threshold: root distance above which peaks are proposed (the paper: 0).
+            votes: the image's :meth:`votes`, where the caller has them.
 
         Returns:
             (xy, confidence): window centres ``(K, 2)`` in pixels and confidences ``(K,)``,
@@ -434,13 +463,9 @@ class JointDetector(nn.Module):
             a joint than not).
         """
         grey = _as_grey(grey)
-        if use_context is None:
-            use_context = self.has_context
-        if use_context and not self.has_context:
-            raise LinknetError(f"this joint detector has no context classifiers (method {self.method!r})",
-                               "joints.method")
+        use_context = self._use_context(use_context)
         height, width = grey.shape
-        votes = self.votes(grey)
+        votes = self.votes(grey) if votes is None else votes
         rows, cols, confidence = self.peaks(votes, height, width, threshold=threshold)
         if mask is not None:
             mask = np.asarray(mask, dtype=bool)
@@ -449,11 +474,7 @@ class JointDetector(nn.Module):
             inside = torch.from_numpy(mask[rows.numpy(), cols.numpy()])
             rows, cols, confidence = rows[inside], cols[inside], confidence[inside]
         if use_context and len(rows):
-            centres = torch.stack([cols, rows], 1)
-            d = torch.stack([confidence] + [
-                self.descriptors_at(votes, centres, k) @ self.weight[k] + self.bias[k]
-                for k in range(1, len(self.geometries))], 1)
-            confidence = d @ self.combination + self.combination_bias
+            confidence = self._combined(votes, torch.stack([cols, rows], 1), confidence)
             order = torch.argsort(confidence, descending=True, stable=True)
             rows, cols, confidence = rows[order], cols[order], confidence[order]
         xy = torch.stack([cols, rows], 1).to(torch.float64) - 0.5
