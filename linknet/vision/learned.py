@@ -25,6 +25,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from linknet.vision.foreground import filter_by_mask
 from linknet.vision.joints import non_maximum_suppression
 
 #: working pixels per cell of the output maps
@@ -288,10 +289,8 @@ class FusedJointDetector:
         hxy, hconf = self.hog.detect(grey, mask, use_context, threshold, votes=votes)
         maps = self.net.maps(grey)
         nxy, _ = self.net.peaks(maps)
-        if mask is not None and len(nxy):
-            r = np.clip(np.round(nxy[:, 1] + 0.5).astype(int), 0, mask.shape[0] - 1)
-            c = np.clip(np.round(nxy[:, 0] + 0.5).astype(int), 0, mask.shape[1] - 1)
-            nxy = nxy[np.asarray(mask, bool)[r, c]]
+        if mask is not None:  # as the HOG detector's proposals are
+            nxy, _ = filter_by_mask(nxy, np.zeros(len(nxy)), mask)
         if len(hxy) and len(nxy):
             nxy = nxy[np.linalg.norm(nxy[:, None] - hxy[None], axis=2).min(1) > self.net.nms_radius]
         xy = np.concatenate([np.asarray(hxy, np.float64).reshape(-1, 2), nxy])
