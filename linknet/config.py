@@ -116,6 +116,8 @@ class LearnedConfig:
     epochs: int = 6
     width: int = 24                  # channels of the network's first stage
     crop: int = 192                  # training patches, in network-input pixels (twice in working pixels)
+    # a candidate only the network proposed joins above this fused log-odds (bench/study_fusion_fit.py)
+    floor: float = -2.0
 
 
 @dataclass(frozen=True)

@@ -73,7 +73,7 @@ CHECKPOINT_VERSION = 3
 #: checkpoint trained before them did (its config lacks them; config_from_dict takes the default)
 #: (a whole section added: the defaults of its keys that matter)
 ADDED_KEYS = {"optimizer.edge_evidence": "marginal", "optimizer.ground_evidence": True,
-              "learned": {"enabled": False}}
+              "learned": {"enabled": False}, "learned.floor": -2.0}
 
 
 @dataclass(eq=False)
@@ -524,7 +524,7 @@ def train_fused_joints(joints: JointDetector, images: list[np.ndarray], labels: 
         return fused.parts(grey, mask, stages.use_context, stages.proposal_threshold)
 
     weights, stats = fit_fusion(joints, net, images, labels, parts, config.evaluate.match_radius, progress)
-    fused = FusedJointDetector(joints, net, weights)
+    fused = FusedJointDetector(joints, net, weights, c.floor)
     fused.training = {**stats, "net": dict(net.training)}
     return fused
 

@@ -82,7 +82,7 @@ def test_a_checkpoint_from_before_an_added_key_loads_as_it_was_trained(tmp_path)
             continue
         section, name = key.split(".")
         assert defaults[section][name] == value
-        del state["config"][section][name]
+        state["config"].get(section, {}).pop(name, None)  # a key of an added section: gone with it
     torch.save(state, tmp_path / "before.pt")
     model = load_model(tmp_path / "before.pt")
     assert model.config.optimizer.edge_evidence == "marginal"

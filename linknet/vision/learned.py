@@ -34,7 +34,7 @@ STRIDE = 4
 INPUT_SCALE = 0.5
 #: Gaussian of the centre targets, in cells
 TARGET_SIGMA = 1.0
-#: a candidate only the network proposed joins above this fused log-odds
+#: a candidate only the network proposed joins above this fused log-odds (``learned.floor``)
 FUSION_FLOOR = -2.0
 
 
