@@ -136,8 +136,9 @@ class ForegroundConfig:
 @dataclass(frozen=True)
 class BodyConfig:
     """Body detector g2 (section 5.2): svm4, svm2, the unsupervised dg / tg scores, or ours: svm6
-    (svm4 plus the joint the pair's path passes) and svm7 (svm6 plus the straight segment's ink,
-    on a quadratic feature map); see linknet.vision.bodies."""
+    (svm4 plus the joint the pair's path passes), svm7 (svm6 plus the straight segment's ink,
+    on a quadratic feature map) and svm8 (svm7 plus the learned pair verifier's logit,
+    linknet.vision.pairnet); see linknet.vision.bodies."""
 
     method: str = choice(BODY_METHODS, "svm4")
     folds: int = 5
@@ -149,6 +150,12 @@ class BodyConfig:
     geodesic_scale: int | None = None  # coarsest grid cell (px); None: by image size; 1: exact
     intensity_floor: float = 0.02    # cost of black ink in the geodesic landscape
     paper_white: bool = True         # the paper's grey level (median) counts as white
+    # svm8's pair verifier also learns from the pairs of g1's detections on this many images of
+    # the randomized family (learned.seed's; 0: the training images' pairs only)
+    verifier_images: int = 200
+    verifier_negatives: float = 0.25  # of those images' false pairs (most are far apart and easy)
+    verifier_epochs: int = 12
+    verifier_width: int = 16         # channels of the verifier's first convolution
 
 
 @dataclass(frozen=True)

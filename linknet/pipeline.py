@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
+from tqdm import tqdm
 
 from linknet import __version__
 from linknet.calibration import Calibration
@@ -46,9 +47,11 @@ from linknet.vision.bodies import (
     BodyDetector,
     cached_geodesic_features,
     filter_unused_joints,
+    pair_strip_samples,
     positive_connections,
     stacked_joint_detections,
     train_body_detector,
+    train_pair_verifier_stacked,
 )
 from linknet.vision.foreground import filter_by_mask, foreground_mask
 from linknet.vision.geodesic import dash_reader
@@ -73,7 +76,9 @@ CHECKPOINT_VERSION = 3
 #: checkpoint trained before them did (its config lacks them; config_from_dict takes the default)
 #: (a whole section added: the defaults of its keys that matter)
 ADDED_KEYS = {"optimizer.edge_evidence": "marginal", "optimizer.ground_evidence": True,
-              "learned": {"enabled": False}, "learned.floor": -2.0}
+              "learned": {"enabled": False}, "learned.floor": -2.0,
+              "bodies.verifier_images": 200, "bodies.verifier_epochs": 12, "bodies.verifier_width": 16,
+              "bodies.verifier_negatives": 0.25}
 
 
 @dataclass(eq=False)
@@ -496,14 +501,16 @@ def at_working_scale(samples) -> tuple[list[np.ndarray], list]:
     return images, labels
 
 
-def randomized_training_set(config: Config, progress: bool = False) -> tuple[list[np.ndarray], list]:
+def randomized_training_set(config: Config, progress: bool = False, count: int | None = None
+                            ) -> tuple[list[np.ndarray], list]:
     """The randomized family's images the learned pin detector learns from (``learned.images``
-    of seed ``learned.seed``, cached under ``data.cache_dir``), at working scale."""
+    of seed ``learned.seed``, cached under ``data.cache_dir``), at working scale (``count``: the
+    first so many only)."""
     from linknet.data.datasets import cached_randomized
     from linknet.data.labels import load_dataset
 
-    return at_working_scale(load_dataset(cached_randomized(config, config.learned.images, config.learned.seed,
-                                                           progress)))
+    samples = load_dataset(cached_randomized(config, config.learned.images, config.learned.seed, progress))
+    return at_working_scale(samples[:count] if count is not None else samples)
 
 
 def train_fused_joints(joints: JointDetector, images: list[np.ndarray], labels: list, config: Config,
@@ -529,22 +536,48 @@ def train_fused_joints(joints: JointDetector, images: list[np.ndarray], labels: 
     return fused
 
 
+def train_verifier(joints, images: list[np.ndarray], labels: list, detections: list, fold: np.ndarray,
+                   config: Config, progress: bool = False, log=None) -> tuple:
+    """The learned pair verifier of ``svm8`` (:mod:`linknet.vision.pairnet`) on the pairs of the
+    training images' out-of-fold detections and of ``joints``' detections on the first
+    ``bodies.verifier_images`` randomized images (every true pair, a ``bodies.verifier_negatives``
+    fraction of the false ones); and its out-of-fold logits of every training
+    image (:func:`~linknet.vision.bodies.train_pair_verifier_stacked`)."""
+    b = config.bodies
+    extra = None
+    if b.verifier_images:
+        more, more_labels = randomized_training_set(config, progress, b.verifier_images)
+        found = [detect_joints(joints, grey, config) for grey in
+                 tqdm(more, desc="detect randomized", unit="image", disable=not progress)]
+        extra = pair_strip_samples(more, more_labels, found, b.verifier_negatives, config.train.seed)
+    return train_pair_verifier_stacked(images, labels, detections, fold, extra, progress=progress, log=log,
+                                       epochs=b.verifier_epochs, width=b.verifier_width, seed=config.train.seed)
+
+
 def train(images: list[np.ndarray], labels: list, config: Config, progress: bool = False, log=None) -> Model:
     """Fit g1 on every image (fused with the learned pin detector where ``learned.enabled``),
-    and g2 by stacked k-fold learning on out-of-fold joint detections. ``log(step, losses)``:
-    the learned detector's training losses, batch by batch."""
+    and g2 by stacked k-fold learning on out-of-fold joint detections (with the learned pair
+    verifier where the body method needs it). ``log(name, step, losses)``: the training losses of
+    the learned networks (``learned``, ``verifier``), batch by batch."""
+    log = log or (lambda name, step, losses: None)
     joints = train_joints(images, labels, config, progress=progress)
-    fused = train_fused_joints(joints, images, labels, config, progress, log) if config.learned.enabled else None
+    fused = (train_fused_joints(joints, images, labels, config, progress, lambda *a: log("learned", *a))
+             if config.learned.enabled else None)
 
     def with_net(det):  # a fold's HOG detector, fused as the final one is (one network, one fit)
         return det if fused is None else FusedJointDetector(det, fused.net, fused.weights, fused.floor)
 
     folds = fold_config(config)
-    bodies = train_body_detector(
-        images, labels,
-        train_joints=lambda ims, lbs: train_joints(ims, lbs, folds),
-        detect=lambda det, grey: detect_joints(with_net(det), grey, config),
-        seed=config.train.seed, progress=progress, **body_training_options(config.bodies))
+    detections, fold = stacked_joint_detections(
+        images, labels, lambda ims, lbs: train_joints(ims, lbs, folds),
+        lambda det, grey: detect_joints(with_net(det), grey, config), config.bodies.folds, config.train.seed, progress)
+    verifier = pair_net = None
+    if BODY_METHODS[config.bodies.method].learned:
+        verifier, pair_net = train_verifier(fused or joints, images, labels, detections, fold, config, progress,
+                                            lambda *a: log("verifier", *a))
+    bodies = train_body_detector(images, labels, detections=detections, fold=fold, verifier=verifier,
+                                 pair_net=pair_net, seed=config.train.seed, progress=progress,
+                                 **body_training_options(config.bodies))
     ground = train_ground_detector(images, labels, bodies.training["detections"], bodies.training["fold"])
     return Model(config, fused or joints, bodies, bodies.training.get("calibration"), ground)
 
@@ -616,7 +649,7 @@ def train_subset_detectors(images: list[np.ndarray], labels: list, config: Confi
         detect = lambda det, grey, v=variant: build_stages(cfg, det, variant=v).detect(grey)  # noqa: E731
         detections, fold = stacked_joint_detections(images, labels, memo_train, detect, config.bodies.folds,
                                                     seed, progress)
-        for name, method in BODY_METHODS.items():
+        for name, method in ((n, m) for n, m in BODY_METHODS.items() if not m.learned):
             options = body_training_options(replace(config.bodies, method=name))
             key = (variant.label, method.label)
             bodies[key] = train_body_detector(images, labels, detections=detections, seed=seed, cache=features,

@@ -114,13 +114,15 @@ def run_training(config: Config, progress: bool = False) -> dict:
     images = [load_grey(s.image_path) for s in train_samples]
     labels = [s.label for s in train_samples]
     t0 = time.time()
-    net_losses: list[dict] = []  # the learned pin detector's, batch by batch (learned.enabled)
-    model = train(images, labels, config, progress=progress, log=lambda step, losses: net_losses.append(losses))
+    net_losses: dict[str, list[dict]] = {}  # the learned networks', batch by batch (learned, verifier)
+    model = train(images, labels, config, progress=progress,
+                  log=lambda name, step, losses: net_losses.setdefault(name, []).append(losses))
     seconds = time.time() - t0
     writer = SummaryWriter(log_dir=str(out))
-    for step, losses in enumerate(net_losses):
-        for key, value in losses.items():
-            writer.add_scalar(f"train/learned/{key}", value, step)
+    for name, series in net_losses.items():
+        for step, losses in enumerate(series):
+            for key, value in losses.items():
+                writer.add_scalar(f"train/{name}/{key}", value, step)
     body_stats = {k: v for k, v in (getattr(model.bodies, "training", None) or {}).items()
                   if k in ("losses", "train_ap")}
     if model.calibration is not None:  # the out-of-fold fit of the Platt maps
@@ -137,6 +139,9 @@ def run_training(config: Config, progress: bool = False) -> dict:
         summary["learned_seconds"] = round(model.joints.net.training.get("seconds", 0.0), 1)
         summary["learned_final_loss"] = round(model.joints.net.training.get("final_loss") or 0.0, 4)
         summary["fusion_weights"] = [round(w, 4) for w in model.joints.weights]
+    if getattr(model.bodies, "verifier", None) is not None:
+        summary["verifier_seconds"] = round(model.bodies.verifier.training.get("seconds", 0.0), 1)
+        summary["verifier_final_loss"] = round(model.bodies.verifier.training.get("final_loss") or 0.0, 4)
     if config.train.validate and val_samples:
         summary.update({f"val_{k}": round(v, 4) for k, v in validation_curves(model, val_samples, writer).items()})
     writer.close()

@@ -41,7 +41,8 @@ def test_train_script_writes_a_loadable_checkpoint(tiny_dataset, tmp_path):
 
 def test_train_script_fuses_the_learned_pin_detector(tiny_dataset, tmp_path):
     """learned.enabled: the network learns from randomized images drawn into the cache, the
-    fusion is fitted, its losses reach TensorBoard and the checkpoint loads as a fused g1."""
+    fusion is fitted, its losses reach TensorBoard and the checkpoint loads as a fused g1; with
+    svm8, the pair verifier too (on the training and randomized images' pairs)."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     from linknet.vision.learned import FusedJointDetector
@@ -53,16 +54,22 @@ def test_train_script_fuses_the_learned_pin_detector(tiny_dataset, tmp_path):
            "--set", f"train.out={run}", "--set", "bodies.folds=2", "--set", "joints.method=svm",
            "--set", "joints.hard_negative_rounds=0", "--set", "train.threads=1", "--set", "train.validate=false",
            "--set", "learned.enabled=true", "--set", "learned.images=4", "--set", "learned.epochs=2",
-           "--set", "learned.width=8", "--set", f"data.cache_dir={tmp_path / 'cache'}"]
+           "--set", "learned.width=8", "--set", f"data.cache_dir={tmp_path / 'cache'}",
+           "--set", "bodies.method=svm8", "--set", "bodies.verifier_images=2", "--set", "bodies.verifier_epochs=1",
+           "--set", "bodies.verifier_width=4"]
     done = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path, timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]
     assert "fusion_weights:" in done.stdout and "learned_final_loss:" in done.stdout
+    assert "verifier_final_loss:" in done.stdout
     assert any(p.name.startswith("randomized-") for p in (tmp_path / "cache").iterdir())
     model = load_model(run / "model.pt")
     assert isinstance(model.joints, FusedJointDetector) and model.joints.net.training["images"] == 4
     events = EventAccumulator(str(run))
     events.Reload()
     assert len(events.Scalars("train/learned/loss")) == model.joints.net.training["steps"]
+    verifier = model.bodies.verifier  # svm8: the pair verifier is in the checkpoint, its losses logged
+    assert verifier is not None and verifier.net.width == 4 and model.bodies.weight.shape == (8 + 36,)
+    assert len(events.Scalars("train/verifier/loss")) == verifier.training["steps"]
 
 
 def test_train_script_rejects_unknown_keys(tmp_path):

@@ -69,7 +69,7 @@ JOINT_LABELS = tuple(v.label for v in joint_variants())
 #: Joint methods whose detections the body detectors are trained and compared on (Tables 4 and 7).
 BODY_JOINT_LABELS = tuple(v.label for v in joint_variants() if v.foreground)
 #: Body detection methods of Tables 4 and 7, and ours (SVM6, SVM7; see linknet.vision.bodies).
-BODY_LABELS = tuple(m.label for m in BODY_METHODS.values())
+BODY_LABELS = tuple(m.label for m in BODY_METHODS.values() if not m.learned)  # the learned ones: train.py only
 TOP_N = (1, 5)
 
 

@@ -55,6 +55,7 @@ from linknet.evaluation.metrics import (
 from linknet.registry import Registry
 from linknet.vision.geodesic import geodesic_features, segment_ink
 from linknet.vision.joints import fit_linear_svm
+from linknet.vision.pairnet import PairVerifier, stacked_pair_verifier, training_pairs
 
 
 @dataclass(frozen=True)
@@ -68,6 +69,8 @@ class BodyMethod:
         threshold: unsupervised: the :class:`BodyDetector` attribute holding its fixed threshold
             on its one feature (None: a supervised SVM). keep_above: the unsupervised rule keeps
             pairs whose feature lies above the threshold (else below).
+        learned: one of its features is the learned pair verifier's logit
+            (:mod:`linknet.vision.pairnet`), trained with it (not one of the split protocol's).
     """
 
     name: str
@@ -76,6 +79,7 @@ class BodyMethod:
     quadratic: bool = False
     threshold: str | None = None
     keep_above: bool = True
+    learned: bool = False
 
     @property
     def supervised(self) -> bool:
@@ -101,6 +105,8 @@ BODY_METHODS.register("tg", BodyMethod("tg", "|t_g|", ("geodesic_time",), thresh
                                        keep_above=False))
 BODY_METHODS.register("svm6", BodyMethod("svm6", "SVM6", _SVM6))
 BODY_METHODS.register("svm7", BodyMethod("svm7", "SVM7", _SVM6 + ("segment_ink",), quadratic=True))
+BODY_METHODS.register("svm8", BodyMethod("svm8", "SVM8", _SVM6 + ("segment_ink", "pair_net"), quadratic=True,
+                                         learned=True))
 
 
 class JointDetectorLike(Protocol):
@@ -136,7 +142,7 @@ def all_pairs(num_joints: int) -> np.ndarray:
 
 def pair_features(time: np.ndarray, distance: np.ndarray, joint_confidence: np.ndarray,
                   method: str, through: np.ndarray | None = None,
-                  segment: np.ndarray | None = None) -> np.ndarray:
+                  segment: np.ndarray | None = None, pair_net: np.ndarray | None = None) -> np.ndarray:
     """Body features of every pair of joints (the order of :func:`all_pairs`).
 
     Args:
@@ -148,12 +154,14 @@ def pair_features(time: np.ndarray, distance: np.ndarray, joint_confidence: np.n
             confidence) or ``svm7`` (SVM6's and the segment's ink).
         through: ``(K, K, K)`` which joints each pair's path passes (``svm6``, ``svm7``; the
             third output of ``geodesic_features(..., through=True)``).
-        segment: ``(K, K)`` the ink of a corridor along each pair's straight segment (``svm7``;
-            :func:`linknet.vision.geodesic.segment_ink`).
+        segment: ``(K, K)`` the ink of a corridor along each pair's straight segment (``svm7``,
+            ``svm8``; :func:`linknet.vision.geodesic.segment_ink`).
+        pair_net: ``(K, K)`` the pair verifier's logit of each pair (``svm8``;
+            :meth:`linknet.vision.pairnet.PairVerifier.matrix`).
 
     Returns:
-        ``(P, F)`` float64, ``P = K (K - 1) / 2``, ``F`` = 4, 2, 1, 1, 6, 7 (the raw features;
-        ``svm7``'s quadratic map is applied by :class:`BodyDetector`).
+        ``(P, F)`` float64, ``P = K (K - 1) / 2``, ``F`` = 4, 2, 1, 1, 6, 7, 8 (the raw features;
+        the quadratic map of ``svm7`` and ``svm8`` is applied by :class:`BodyDetector`).
     """
     features = body_method(method).features
     conf = np.asarray(joint_confidence, np.float64).reshape(-1)
@@ -178,6 +186,10 @@ def pair_features(time: np.ndarray, distance: np.ndarray, joint_confidence: np.n
         if segment is None or np.shape(segment) != (k, k):
             raise ValueError(f"{method} needs the ({k}, {k}) segment ink of segment_ink")
         columns["segment_ink"] = np.asarray(segment, np.float64)[i, j]
+    if "pair_net" in features:
+        if pair_net is None or np.shape(pair_net) != (k, k):
+            raise ValueError(f"{method} needs the ({k}, {k}) logits of the pair verifier")
+        columns["pair_net"] = np.asarray(pair_net, np.float64)[i, j]
     return np.stack([columns[f] for f in features], 1) if k > 1 else np.zeros((0, len(features)))
 
 
@@ -208,13 +220,15 @@ class BodyDetector:
         dg_threshold, tg_threshold: the fixed thresholds of the unsupervised scores.
         geodesic: keyword arguments of :func:`~linknet.vision.geodesic.geodesic_features`
             (``scale``, ``intensity_floor``, ``paper_white``).
+        verifier: the learned pair verifier whose logit is a feature (``svm8``), else None.
 
     ``training`` holds, after :func:`train_body_detector`, the statistics and out-of-fold joint
     detections of stacked training (not saved in the state).
     """
 
     def __init__(self, method: str = "svm4", weight=None, bias=0.0, mean=None, std=None,
-                 dg_threshold: float = 0.95, tg_threshold: float = 0.25, geodesic: dict | None = None):
+                 dg_threshold: float = 0.95, tg_threshold: float = 0.25, geodesic: dict | None = None,
+                 verifier: PairVerifier | None = None):
         entry = body_method(method)
         f, n = len(entry.features), entry.dimension
         self.method, self.entry = method, entry
@@ -224,6 +238,7 @@ class BodyDetector:
         self.std = torch.as_tensor(np.ones(f) if std is None else std, dtype=torch.float64).reshape(f)
         self.dg_threshold, self.tg_threshold = float(dg_threshold), float(tg_threshold)
         self.geodesic = dict(geodesic or {})
+        self.verifier = verifier
         self.training: dict = {}
         if entry.supervised and weight is not None and float(self.weight.norm()) == 0:
             raise ValueError("an SVM body detector needs a non-zero weight vector")
@@ -265,11 +280,15 @@ class BodyDetector:
         if features is None:
             features = geodesic_features(grey, joints, through=True, **self.geodesic)
         time, distance, through = features
-        segment = None
+        segment = verified = None
         if "segment_ink" in self.entry.features:
             segment = segment_ink(grey, joints, **_ink_options(self.geodesic))
+        if "pair_net" in self.entry.features:
+            if self.verifier is None:
+                raise ValueError(f"this {self.method} body detector has no pair verifier")
+            verified = self.verifier.matrix(grey, joints)
         return all_pairs(len(joints)), self.confidence(pair_features(time, distance, conf, self.method,
-                                                                     through, segment))
+                                                                     through, segment, verified))
 
     def score(self, grey: np.ndarray, joints: np.ndarray, joint_confidence: np.ndarray,
               features: tuple[np.ndarray, np.ndarray] | None = None) -> Candidates:
@@ -281,11 +300,15 @@ class BodyDetector:
         return positive_connections(joints, joint_confidence, pairs, conf)
 
     def to_state(self) -> dict:
-        """Plain tensors and numbers (``torch.load(weights_only=True)`` safe)."""
-        return {"method": self.method, "weight": self.weight.clone(), "bias": self.bias.clone(),
-                "mean": self.mean.clone(), "std": self.std.clone(),
-                "dg_threshold": self.dg_threshold, "tg_threshold": self.tg_threshold,
-                "geodesic": dict(self.geodesic)}
+        """Plain tensors and numbers (``torch.load(weights_only=True)`` safe); ``verifier`` only
+        where there is one (a detector without keeps the state it had before it)."""
+        state = {"method": self.method, "weight": self.weight.clone(), "bias": self.bias.clone(),
+                 "mean": self.mean.clone(), "std": self.std.clone(),
+                 "dg_threshold": self.dg_threshold, "tg_threshold": self.tg_threshold,
+                 "geodesic": dict(self.geodesic)}
+        if self.verifier is not None:
+            state["verifier"] = self.verifier.to_state()
+        return state
 
     @classmethod
     def from_state(cls, state: dict) -> "BodyDetector":
@@ -293,8 +316,11 @@ class BodyDetector:
         missing = keys - set(state)
         if missing:
             raise KeyError(f"body detector state lacks {', '.join(sorted(missing))}")
+        verifier = PairVerifier.from_state(state["verifier"]) if state.get("verifier") else None
+        if body_method(state["method"]).learned and verifier is None:
+            raise KeyError(f"a {state['method']} body detector state lacks its verifier")
         return cls(state["method"], state["weight"], state["bias"], state["mean"], state["std"],
-                   state["dg_threshold"], state["tg_threshold"], state["geodesic"])
+                   state["dg_threshold"], state["tg_threshold"], state["geodesic"], verifier)
 
 
 # --------------------------------------------------------------------------- training data
@@ -382,21 +408,25 @@ class PairSamples:
     joint_confidence: list[np.ndarray]  # (K,) each
     is_true: list[np.ndarray]       # (P,) each
     scored: list[np.ndarray]        # (P,) each
+    pair_net: list                  # (K, K) each: the verifier's out-of-fold logits (None: none)
 
     def features(self, method: str) -> tuple[np.ndarray, np.ndarray]:
         """Stacked features ``(N, F)`` and labels ``(N,)`` in {-1, +1} of the scored pairs."""
-        xs = [pair_features(t, d, c, method, p, g)[s] for t, d, p, g, c, s in
-              zip(self.time, self.distance, self.through, self.segment, self.joint_confidence, self.scored)]
+        xs = [pair_features(t, d, c, method, p, g, v)[s] for t, d, p, g, c, s, v in
+              zip(self.time, self.distance, self.through, self.segment, self.joint_confidence, self.scored,
+                  self.pair_net)]
         ys = [np.where(y[s], 1.0, -1.0) for y, s in zip(self.is_true, self.scored)]
         f = len(body_method(method).features)
         return (np.concatenate(xs) if xs else np.zeros((0, f))), (np.concatenate(ys) if ys else np.zeros(0))
 
 
 def pair_samples(images: list[np.ndarray], labels: list, detections: list, geodesic: dict | None = None,
-                 cache: dict | None = None, match_fraction: float = MATCH_FRACTION, progress: bool = False) -> PairSamples:
-    """Geodesic features and truth of every pair of the given detections, image by image."""
+                 cache: dict | None = None, match_fraction: float = MATCH_FRACTION, progress: bool = False,
+                 pair_net: list | None = None) -> PairSamples:
+    """Geodesic features and truth of every pair of the given detections, image by image
+    (``pair_net``: the verifier's ``(K, K)`` logits of each image's detections, or None)."""
     geodesic = dict(geodesic or {})
-    out = PairSamples([], [], [], [], [], [], [], [])
+    out = PairSamples([], [], [], [], [], [], [], [], list(pair_net) if pair_net is not None else [None] * len(images))
     items = zip(images, labels, detections)
     if progress:
         items = tqdm(items, total=len(images), desc="geodesic features", unit="image")
@@ -472,7 +502,8 @@ def train_body_detector(images: list[np.ndarray], labels: list,
                         dg_threshold: float = 0.95, tg_threshold: float = 0.25,
                         geodesic: dict | None = None, cache: dict | None = None,
                         match_fraction: float = MATCH_FRACTION, svm_iterations: int = 200,
-                        fold: np.ndarray | None = None) -> BodyDetector:
+                        fold: np.ndarray | None = None, verifier: PairVerifier | None = None,
+                        pair_net: list | None = None) -> BodyDetector:
     """Stacked training of the body detector (section 5.2.1).
 
     1. Out-of-fold joint detections of every image (:func:`stacked_joint_detections`), unless
@@ -482,6 +513,9 @@ def train_body_detector(images: list[np.ndarray], labels: list,
     3. The SVM on those pairs (:func:`fit_body_detector`).
     4. Where the fold of each image is known (``fold``, or from step 1): the calibration of both
        detectors from out-of-fold confidences (:func:`out_of_fold_calibration`).
+
+    A learned method (``svm8``) needs the pair ``verifier`` and its out-of-fold logits of every
+    image's detections, ``pair_net`` (:func:`train_pair_verifier_stacked`).
 
     Returns:
         The :class:`BodyDetector`; its ``training`` dict holds ``detections``, ``fold``, the pair
@@ -495,7 +529,9 @@ def train_body_detector(images: list[np.ndarray], labels: list,
         detections, fold = stacked_joint_detections(images, labels, train_joints, detect, folds, seed, progress)
     elif len(detections) != len(images):
         raise ValueError("one detection set per image")
-    samples = pair_samples(images, labels, detections, geodesic, cache, match_fraction, progress)
+    if body_method(method).learned and (verifier is None or pair_net is None):
+        raise ValueError(f"{method} needs the pair verifier and its out-of-fold logits")
+    samples = pair_samples(images, labels, detections, geodesic, cache, match_fraction, progress, pair_net)
     detector, stats = fit_body_detector(samples, method, svm_c, balanced, svm_iterations, dg_threshold=dg_threshold,
                                         tg_threshold=tg_threshold, geodesic=geodesic)
     x, y = samples.features(method)
@@ -506,8 +542,37 @@ def train_body_detector(images: list[np.ndarray], labels: list,
                                               balanced=balanced, iterations=svm_iterations,
                                               dg_threshold=dg_threshold, tg_threshold=tg_threshold,
                                               geodesic=geodesic)
+    detector.verifier = verifier
     detector.training = dict(stats, detections=detections, fold=fold, calibration=calibration)
     return detector
+
+
+def _detections_truth(labels: list, detections: list, match_fraction: float) -> list:
+    """``(is_true, scored)`` of every pair of each image's detections (:func:`_training_truth`)."""
+    return [_training_truth(all_pairs(len(xy)), xy, conf, lab, match_fraction)
+            for lab, (xy, conf) in zip(labels, detections)]
+
+
+def train_pair_verifier_stacked(images: list[np.ndarray], labels: list, detections: list, fold: np.ndarray,
+                                extra: tuple | None = None, match_fraction: float = MATCH_FRACTION,
+                                progress: bool = False, log=None, **options) -> tuple[PairVerifier, list]:
+    """The learned pair verifier (:mod:`linknet.vision.pairnet`) on the pairs of out-of-fold
+    joint detections, with the truth body training uses, and its out-of-fold logits of every
+    image (:func:`linknet.vision.pairnet.stacked_pair_verifier`; ``extra``: strips of other
+    images, :func:`pair_strip_samples`)."""
+    truth = _detections_truth(labels, detections, match_fraction)
+    return stacked_pair_verifier(images, [xy for xy, _ in detections], [t for t, _ in truth],
+                                 [s for _, s in truth], fold, extra, progress, log, **options)
+
+
+def pair_strip_samples(images: list[np.ndarray], labels: list, detections: list, negatives: float = 1.0,
+                       seed: int = 0, match_fraction: float = MATCH_FRACTION) -> tuple:
+    """The verifier's training strips of the scored pairs of ``detections`` on labelled images:
+    every true pair and a random ``negatives`` fraction of the false ones."""
+    truth = _detections_truth(labels, detections, match_fraction)
+    rng = np.random.default_rng(seed)
+    keep = [s & (t | (rng.random(len(t)) < negatives)) for t, s in truth]
+    return training_pairs(images, [xy for xy, _ in detections], [t for t, _ in truth], keep)
 
 
 def _subset(samples: PairSamples, keep) -> PairSamples:
@@ -533,7 +598,7 @@ def out_of_fold_calibration(samples: PairSamples, labels: list, fold: np.ndarray
         detector, _ = fit_body_detector(_subset(samples, outside), method, **fit_options)
         for i in inside:
             feats = pair_features(samples.time[i], samples.distance[i], samples.joint_confidence[i], method,
-                                  samples.through[i], samples.segment[i])
+                                  samples.through[i], samples.segment[i], samples.pair_net[i])
             scores[i] = detector.confidence(feats) if len(feats) else np.zeros(0)
     joint_s, joint_t, pair_s, pair_t, pair_both = [], [], [], [], []
     for i, label in enumerate(labels):
