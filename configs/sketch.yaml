@@ -14,7 +14,9 @@ learned:
 foreground:
   fill_holes: true   # section 5.1.2: filling holes helps on sketches
 bodies:
-  method: svm6   # ours: SVM4 plus the joint a pair's path passes (see README)
+  # ours (issue 15): SVM7's features (SVM4's, the joint a pair's path passes, the straight
+  # segment's ink) and the learned pair verifier's logit, on a quadratic map (see README)
+  method: svm8
 optimizer:
   constraints: graph
   # `linknet recognize`: the exact search over calibrated evidence (linknet.structure.exact);

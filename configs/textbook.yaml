@@ -16,7 +16,9 @@ learned:
 foreground:
   fill_holes: false
 bodies:
-  method: svm7   # ours: SVM6 plus the straight segment's ink, on a quadratic map (see README)
+  # ours (issue 15): SVM7's features (SVM4's, the joint a pair's path passes, the straight
+  # segment's ink) and the learned pair verifier's logit, on a quadratic map (see README)
+  method: svm8
 optimizer:
   constraints: graph
   # `linknet recognize`: the exact search over calibrated evidence (linknet.structure.exact);
