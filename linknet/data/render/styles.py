@@ -247,7 +247,7 @@ def sketcher(name: str) -> tuple[SketchHand, FigureStyle]:
 def sketcher_of_index(k: int, name: str) -> tuple[SketchHand, FigureStyle]:
     """The hand and conventions of the ``k``-th sketcher of the sketcher distribution: 0-24 are
     :data:`SKETCHERS`; later ones are new hands, in no split (the style classifier's extra
-    sketchers, :mod:`linknet.vision.style`)."""
+    sketchers of ``bench/study_style_choice.py``)."""
     rng = np.random.default_rng([SKETCHER_SEED, k])
     medium = str(rng.choice(["pencil", "pen", "tablet"], p=[0.4, 0.3, 0.3]))
     hand = SketchHand(
