@@ -12,20 +12,25 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from linknet.data.datasets import cached_split, split_subsets
-from linknet.data.labels import load_dataset
-from linknet.evaluation.metrics import average_precision, match_joints, match_radius, pair_truth, scoring_truth
-from linknet.interface.recognize import shipped_checkpoint
-from linknet.pipeline import at_working_scale, load_model, model_stages
-from linknet.vision.bodies import all_pairs, pair_strip_samples
-from linknet.vision.joints import fit_logistic
-from linknet.vision.pairnet import training_pairs, train_pair_verifier
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from linknet.data.datasets import cached_split, split_subsets  # noqa: E402
+from linknet.data.labels import load_dataset  # noqa: E402
+from linknet.evaluation.metrics import (average_precision, match_joints, match_radius, pair_truth,  # noqa: E402
+                                        scoring_truth)
+from linknet.interface.recognize import shipped_checkpoint  # noqa: E402
+from linknet.pipeline import at_working_scale, load_model, model_stages  # noqa: E402
+from linknet.vision.bodies import all_pairs, pair_strip_samples  # noqa: E402
+from linknet.vision.joints import fit_logistic  # noqa: E402
+from linknet.vision.pairnet import training_pairs, train_pair_verifier  # noqa: E402
 
 
 def detections(model, images, labels, radius_fraction):
@@ -62,6 +67,8 @@ def main(argv=None) -> int:
     p.add_argument("--randomized", type=int, default=0,
                    help="also learn from the pairs of the model's detections on this many randomized images")
     p.add_argument("--negatives", type=float, default=1.0, help="of the randomized images' false pairs")
+    p.add_argument("--train-negatives", type=float, default=1.0,
+                   help="of the training images' false pairs (bodies.verifier_train_negatives)")
     args = p.parse_args(argv)
     model = load_model(shipped_checkpoint(args.split))
     samples = load_dataset(cached_split(args.split, model.config))
@@ -80,8 +87,9 @@ def main(argv=None) -> int:
     rng = np.random.default_rng(0)
     fit_part = rng.random(len(tr)) < 0.8
     learn = [i for i in range(len(tr)) if fit_part[i]]
+    keep = [tr[i]["scored"] & (tr[i]["tp"] | (rng.random(len(tr[i]["tp"])) < args.train_negatives)) for i in learn]
     strips, lengths, truth = training_pairs([tr_img[i] for i in learn], [tr[i]["xy"] for i in learn],
-                                            [tr[i]["tp"] for i in learn], [tr[i]["scored"] for i in learn])
+                                            [tr[i]["tp"] for i in learn], keep)
     if args.randomized:
         from linknet.pipeline import randomized_training_set
         r_img, r_lab = randomized_training_set(model.config)
@@ -110,7 +118,8 @@ def main(argv=None) -> int:
     w, b = fit_logistic(x, y, l2=1e-3)
     fused = [w[0].item() * d["svm"] + w[1].item() * n + b.item() for d, n in zip(te, te_net)]
     row = {"split": args.split, "held_out_images": len(te), "training_pairs": int(len(truth)),
-           "epochs": args.epochs, "randomized": args.randomized, "negatives": args.negatives, "width": args.width, "train_seconds": round(train_s, 1),
+           "epochs": args.epochs, "randomized": args.randomized, "negatives": args.negatives,
+           "train_negatives": args.train_negatives, "width": args.width, "train_seconds": round(train_s, 1),
            "net_seconds_per_image": round(infer_s, 3),
            "svm7_ap": round(pooled_ap(te, [d["svm"] for d in te]), 4),
            "net_ap": round(pooled_ap(te, te_net), 4),
@@ -123,7 +132,6 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "pairs.jsonl", "a") as f:
         f.write(json.dumps(row) + "\n")
-    torch.save(verifier.to_state(), f"/tmp/s14/pairnet-{args.split}.pt")
     return 0
 
 

@@ -154,6 +154,7 @@ class BodyConfig:
     # the randomized family (learned.seed's; 0: the training images' pairs only)
     verifier_images: int = 200
     verifier_negatives: float = 0.25  # of those images' false pairs (most are far apart and easy)
+    verifier_train_negatives: float = 1.0  # of the training images' false pairs (each fit's time)
     verifier_epochs: int = 12
     verifier_width: int = 16         # channels of the verifier's first convolution
 

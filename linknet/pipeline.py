@@ -78,7 +78,7 @@ CHECKPOINT_VERSION = 3
 ADDED_KEYS = {"optimizer.edge_evidence": "marginal", "optimizer.ground_evidence": True,
               "learned": {"enabled": False}, "learned.floor": -2.0,
               "bodies.verifier_images": 200, "bodies.verifier_epochs": 12, "bodies.verifier_width": 16,
-              "bodies.verifier_negatives": 0.25}
+              "bodies.verifier_negatives": 0.25, "bodies.verifier_train_negatives": 1.0}
 
 
 @dataclass(eq=False)
@@ -541,7 +541,8 @@ def train_verifier(joints, images: list[np.ndarray], labels: list, detections: l
     """The learned pair verifier of ``svm8`` (:mod:`linknet.vision.pairnet`) on the pairs of the
     training images' out-of-fold detections and of ``joints``' detections on the first
     ``bodies.verifier_images`` randomized images (every true pair, a ``bodies.verifier_negatives``
-    fraction of the false ones); and its out-of-fold logits of every training
+    fraction of the false ones; of the training images' false pairs a
+    ``bodies.verifier_train_negatives`` fraction); and its out-of-fold logits of every training
     image (:func:`~linknet.vision.bodies.train_pair_verifier_stacked`)."""
     b = config.bodies
     extra = None
@@ -550,8 +551,8 @@ def train_verifier(joints, images: list[np.ndarray], labels: list, detections: l
         found = [detect_joints(joints, grey, config) for grey in
                  tqdm(more, desc="detect randomized", unit="image", disable=not progress)]
         extra = pair_strip_samples(more, more_labels, found, b.verifier_negatives, config.train.seed)
-    return train_pair_verifier_stacked(images, labels, detections, fold, extra, progress=progress, log=log,
-                                       epochs=b.verifier_epochs, width=b.verifier_width, seed=config.train.seed)
+    return train_pair_verifier_stacked(images, labels, detections, fold, extra, negatives=b.verifier_train_negatives,
+                                       progress=progress, log=log, epochs=b.verifier_epochs, width=b.verifier_width, seed=config.train.seed)
 
 
 def train(images: list[np.ndarray], labels: list, config: Config, progress: bool = False, log=None) -> Model:

@@ -554,15 +554,18 @@ def _detections_truth(labels: list, detections: list, match_fraction: float) -> 
 
 
 def train_pair_verifier_stacked(images: list[np.ndarray], labels: list, detections: list, fold: np.ndarray,
-                                extra: tuple | None = None, match_fraction: float = MATCH_FRACTION,
-                                progress: bool = False, log=None, **options) -> tuple[PairVerifier, list]:
+                                extra: tuple | None = None, negatives: float = 1.0,
+                                match_fraction: float = MATCH_FRACTION, progress: bool = False, log=None,
+                                **options) -> tuple[PairVerifier, list]:
     """The learned pair verifier (:mod:`linknet.vision.pairnet`) on the pairs of out-of-fold
-    joint detections, with the truth body training uses, and its out-of-fold logits of every
-    image (:func:`linknet.vision.pairnet.stacked_pair_verifier`; ``extra``: strips of other
-    images, :func:`pair_strip_samples`)."""
+    joint detections (every true pair, a random ``negatives`` fraction of the false ones), with
+    the truth body training uses, and its out-of-fold logits of every image
+    (:func:`linknet.vision.pairnet.stacked_pair_verifier`; ``extra``: strips of other images,
+    :func:`pair_strip_samples`)."""
     truth = _detections_truth(labels, detections, match_fraction)
     return stacked_pair_verifier(images, [xy for xy, _ in detections], [t for t, _ in truth],
-                                 [s for _, s in truth], fold, extra, progress, log, **options)
+                                 _some_negatives(truth, negatives, options.get("seed", 0)), fold, extra, progress,
+                                 log, **options)
 
 
 def pair_strip_samples(images: list[np.ndarray], labels: list, detections: list, negatives: float = 1.0,
@@ -570,9 +573,17 @@ def pair_strip_samples(images: list[np.ndarray], labels: list, detections: list,
     """The verifier's training strips of the scored pairs of ``detections`` on labelled images:
     every true pair and a random ``negatives`` fraction of the false ones."""
     truth = _detections_truth(labels, detections, match_fraction)
+    return training_pairs(images, [xy for xy, _ in detections], [t for t, _ in truth],
+                          _some_negatives(truth, negatives, seed))
+
+
+def _some_negatives(truth: list, negatives: float, seed: int) -> list[np.ndarray]:
+    """Per image, the scored pairs to learn from: every true one, a random ``negatives`` fraction
+    of the false ones (all of them at 1)."""
+    if negatives >= 1.0:
+        return [s for _, s in truth]
     rng = np.random.default_rng(seed)
-    keep = [s & (t | (rng.random(len(t)) < negatives)) for t, s in truth]
-    return training_pairs(images, [xy for xy, _ in detections], [t for t, _ in truth], keep)
+    return [s & (t | (rng.random(len(t)) < negatives)) for t, s in truth]
 
 
 def _subset(samples: PairSamples, keep) -> PairSamples:
