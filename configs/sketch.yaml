@@ -17,6 +17,9 @@ bodies:
   # ours (issue 15): SVM7's features (SVM4's, the joint a pair's path passes, the straight
   # segment's ink) and the learned pair verifier's logit, on a quadratic map (see README)
   method: svm8
+  # of the training images' false pairs the verifier learns from: 0.3 (the time of its six fits;
+  # chosen on the held-out subsets, docs/studies.md 2026-12-22)
+  verifier_train_negatives: 0.3
 optimizer:
   constraints: graph
   # `linknet recognize`: the exact search over calibrated evidence (linknet.structure.exact);
