@@ -28,7 +28,7 @@ from linknet.evaluation.metrics import (average_precision, match_joints, match_r
                                         scoring_truth)
 from linknet.interface.recognize import shipped_checkpoint  # noqa: E402
 from linknet.pipeline import at_working_scale, load_model, model_stages  # noqa: E402
-from linknet.vision.bodies import all_pairs, pair_strip_samples  # noqa: E402
+from linknet.vision.bodies import all_pairs, pair_strip_samples, sampled_pairs  # noqa: E402
 from linknet.vision.joints import fit_logistic  # noqa: E402
 from linknet.vision.pairnet import training_pairs, train_pair_verifier  # noqa: E402
 
@@ -87,7 +87,7 @@ def main(argv=None) -> int:
     rng = np.random.default_rng(0)
     fit_part = rng.random(len(tr)) < 0.8
     learn = [i for i in range(len(tr)) if fit_part[i]]
-    keep = [tr[i]["scored"] & (tr[i]["tp"] | (rng.random(len(tr[i]["tp"])) < args.train_negatives)) for i in learn]
+    keep = sampled_pairs([(tr[i]["tp"], tr[i]["scored"]) for i in learn], args.train_negatives, seed=0)
     strips, lengths, truth = training_pairs([tr_img[i] for i in learn], [tr[i]["xy"] for i in learn],
                                             [tr[i]["tp"] for i in learn], keep)
     if args.randomized:

@@ -551,8 +551,9 @@ def train_verifier(joints, images: list[np.ndarray], labels: list, detections: l
         found = [detect_joints(joints, grey, config) for grey in
                  tqdm(more, desc="detect randomized", unit="image", disable=not progress)]
         extra = pair_strip_samples(more, more_labels, found, b.verifier_negatives, config.train.seed)
-    return train_pair_verifier_stacked(images, labels, detections, fold, extra, negatives=b.verifier_train_negatives,
-                                       progress=progress, log=log, epochs=b.verifier_epochs, width=b.verifier_width, seed=config.train.seed)
+    return train_pair_verifier_stacked(images, labels, detections, fold, extra, b.verifier_train_negatives,
+                                       progress=progress, log=log, epochs=b.verifier_epochs,
+                                       width=b.verifier_width, seed=config.train.seed)
 
 
 def train(images: list[np.ndarray], labels: list, config: Config, progress: bool = False, log=None) -> Model:

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from linknet.vision.bodies import BodyDetector, all_pairs, pair_features
+from linknet.vision.bodies import BodyDetector, all_pairs, pair_features, sampled_pairs
 from linknet.vision.pairnet import (
     ACROSS,
     ALONG,
@@ -110,15 +110,13 @@ def test_svm8_reads_the_verifiers_logit_and_round_trips_with_it():
 
 
 def test_the_verifier_learns_from_every_true_pair_and_a_fraction_of_the_false_ones():
-    from linknet.vision.bodies import _some_negatives
-
     rng = np.random.default_rng(2)
     truth = [(rng.random(400) < 0.1, rng.random(400) < 0.9) for _ in range(5)]
-    keep = _some_negatives(truth, 0.3, seed=0)
+    keep = sampled_pairs(truth, 0.3, seed=0)
     for (t, s), k in zip(truth, keep):
         assert not (k & ~s).any()  # an unscored pair never
         assert (k[t & s]).all()  # every scored true pair
         false = s & ~t
         assert 0.2 < k[false].mean() < 0.4
-    assert all((k == s).all() for (_, s), k in zip(truth, _some_negatives(truth, 1.0, seed=0)))
-    np.testing.assert_array_equal(np.concatenate(keep), np.concatenate(_some_negatives(truth, 0.3, seed=0)))
+    assert all((k == s).all() for (_, s), k in zip(truth, sampled_pairs(truth, 1.0, seed=0)))
+    np.testing.assert_array_equal(np.concatenate(keep), np.concatenate(sampled_pairs(truth, 0.3, seed=0)))

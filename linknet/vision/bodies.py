@@ -564,7 +564,7 @@ def train_pair_verifier_stacked(images: list[np.ndarray], labels: list, detectio
     :func:`pair_strip_samples`)."""
     truth = _detections_truth(labels, detections, match_fraction)
     return stacked_pair_verifier(images, [xy for xy, _ in detections], [t for t, _ in truth],
-                                 _some_negatives(truth, negatives, options.get("seed", 0)), fold, extra, progress,
+                                 sampled_pairs(truth, negatives, options.get("seed", 0)), fold, extra, progress,
                                  log, **options)
 
 
@@ -574,10 +574,10 @@ def pair_strip_samples(images: list[np.ndarray], labels: list, detections: list,
     every true pair and a random ``negatives`` fraction of the false ones."""
     truth = _detections_truth(labels, detections, match_fraction)
     return training_pairs(images, [xy for xy, _ in detections], [t for t, _ in truth],
-                          _some_negatives(truth, negatives, seed))
+                          sampled_pairs(truth, negatives, seed))
 
 
-def _some_negatives(truth: list, negatives: float, seed: int) -> list[np.ndarray]:
+def sampled_pairs(truth: list, negatives: float, seed: int) -> list[np.ndarray]:
     """Per image, the scored pairs to learn from: every true one, a random ``negatives`` fraction
     of the false ones (all of them at 1)."""
     if negatives >= 1.0:
