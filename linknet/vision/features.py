@@ -105,8 +105,19 @@ def blocks_from_votes(votes: Tensor, cell: int = 8, block: int = 2, stride: int 
         raise ValueError(f"need at least {block * cell} x {block * cell} pixels, got {h} x {w}")
     # Channels-last from here: the block normalisation reduces over channels, which is
     # contiguous then (several times faster than reducing over dim 1 of NCHW).
-    cells = F.avg_pool2d(votes, kernel_size=cell, stride=stride).permute(0, 2, 3, 1).contiguous()
-    k = cell // stride  # neighbouring cells of a block are k grid steps apart
+    cells = F.avg_pool2d(votes, kernel_size=cell, stride=stride)
+    return blocks_from_cells(cells, block, cell // stride)
+
+
+def blocks_from_cells(cells: Tensor, block: int = 2, k: int = 1) -> Tensor:
+    """Stages (2, 3) of :func:`blocks_from_votes`: L2-Hys normalised blocks of ``block`` x
+    ``block`` cell histograms, neighbouring cells of a block ``k`` grid steps apart.
+
+    Shape:
+        cells (B, bins, H, W) -> (B, block * block * bins, H - (block - 1) k, W - (block - 1) k),
+        a channels-last view
+    """
+    cells = cells.permute(0, 2, 3, 1).contiguous()
     rows = cells.shape[1] - (block - 1) * k
     cols = cells.shape[2] - (block - 1) * k
     parts = [cells[:, r * k:r * k + rows, c * k:c * k + cols] for r in range(block) for c in range(block)]

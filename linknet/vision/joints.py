@@ -35,7 +35,13 @@ from tqdm import tqdm
 
 from linknet.errors import LinknetError
 from linknet.registry import Registry
-from linknet.vision.features import blocks_from_votes, descriptor_length, orientation_votes, window_blocks
+from linknet.vision.features import (
+    blocks_from_cells,
+    blocks_from_votes,
+    descriptor_length,
+    orientation_votes,
+    window_blocks,
+)
 
 if TYPE_CHECKING:  # the config imports this module's registry; it is read only in linknet.pipeline
     from linknet.config import FeatureConfig, JointConfig
@@ -299,13 +305,13 @@ class JointDetector(nn.Module):
         g = self.geometries[level]
         if len(centres) == 0:
             return torch.zeros(0, self.dim)
-        offsets = torch.arange(g.window)
-        top = centres[:, 1] + self.pad - g.half
-        left = centres[:, 0] + self.pad - g.half
-        rows = (top[:, None] + offsets)[:, :, None]
-        cols = (left[:, None] + offsets)[:, None, :]
-        patches = votes[0].permute(1, 2, 0)[rows, cols].permute(0, 3, 1, 2)  # (N, bins, w, w)
-        blocks = blocks_from_votes(patches, g.cell, self.block)
+        # the cells of each window pooled from its slice of the votes (no copy of the window's
+        # pixels: several times faster than gathering them, and the same numbers)
+        tops = (centres[:, 1] + self.pad - g.half).tolist()
+        lefts = (centres[:, 0] + self.pad - g.half).tolist()
+        cells = torch.cat([F.avg_pool2d(votes[:, :, t:t + g.window, s:s + g.window], g.cell)
+                           for t, s in zip(tops, lefts)])
+        blocks = blocks_from_cells(cells, self.block)
         return blocks.permute(0, 2, 3, 1).reshape(len(centres), -1)
 
     def augmented_descriptors(self, padded: Tensor, centres: Tensor, level: int = 0,
