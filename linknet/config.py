@@ -156,6 +156,9 @@ class BodyConfig:
     verifier_negatives: float = 0.25  # of those images' false pairs (most are far apart and easy)
     verifier_train_negatives: float = 1.0  # of the training images' false pairs (each fit's time)
     verifier_epochs: int = 12
+    # epochs of the k fold verifiers whose out-of-fold logits train the body classifier (0: as
+    # verifier_epochs); k fits of the k + 1 are the fold verifiers'
+    verifier_fold_epochs: int = 0
     verifier_width: int = 16         # channels of the verifier's first convolution
 
 

@@ -78,7 +78,8 @@ CHECKPOINT_VERSION = 3
 ADDED_KEYS = {"optimizer.edge_evidence": "marginal", "optimizer.ground_evidence": True,
               "learned": {"enabled": False}, "learned.floor": -2.0,
               "bodies.verifier_images": 200, "bodies.verifier_epochs": 12, "bodies.verifier_width": 16,
-              "bodies.verifier_negatives": 0.25, "bodies.verifier_train_negatives": 1.0}
+              "bodies.verifier_negatives": 0.25, "bodies.verifier_train_negatives": 1.0,
+              "bodies.verifier_fold_epochs": 0}
 
 
 @dataclass(eq=False)
@@ -543,7 +544,8 @@ def train_verifier(joints, images: list[np.ndarray], labels: list, detections: l
     ``bodies.verifier_images`` randomized images (every true pair, a ``bodies.verifier_negatives``
     fraction of the false ones; of the training images' false pairs a
     ``bodies.verifier_train_negatives`` fraction); and its out-of-fold logits of every training
-    image (:func:`~linknet.vision.bodies.train_pair_verifier_stacked`)."""
+    image, from fold verifiers of ``bodies.verifier_fold_epochs`` epochs where not 0
+    (:func:`~linknet.vision.bodies.train_pair_verifier_stacked`)."""
     b = config.bodies
     extra = None
     if b.verifier_images:
@@ -553,6 +555,7 @@ def train_verifier(joints, images: list[np.ndarray], labels: list, detections: l
         extra = pair_strip_samples(more, more_labels, found, b.verifier_negatives, config.train.seed)
     return train_pair_verifier_stacked(images, labels, detections, fold, extra, b.verifier_train_negatives,
                                        progress=progress, log=log, epochs=b.verifier_epochs,
+                                       fold_epochs=b.verifier_fold_epochs or None,
                                        width=b.verifier_width, seed=config.train.seed)
 
 

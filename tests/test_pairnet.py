@@ -83,6 +83,22 @@ def test_stacked_verifier_gives_every_image_logits_of_a_verifier_that_never_saw_
     np.testing.assert_allclose(logits[0], alone.matrix(images[0], joints[0]), atol=1e-6)
 
 
+def test_fold_epochs_shorten_the_fold_verifiers_only():
+    rng = np.random.default_rng(1)
+    images, joints, truth = _bars(rng, 6)
+    scored = [np.ones(len(t), bool) for t in truth]
+    fold = np.array([0, 0, 0, 1, 1, 1])
+    final, logits = stacked_pair_verifier(images, joints, truth, scored, fold, fold_epochs=1, epochs=2,
+                                          batch=16, width=4)
+    assert final.training["epochs"] == 2
+    alone = train_pair_verifier(*training_pairs(images[3:], joints[3:], truth[3:], scored[3:]),
+                                epochs=1, batch=16, width=4)
+    np.testing.assert_allclose(logits[0], alone.matrix(images[0], joints[0]), atol=1e-6)
+    longer = train_pair_verifier(*training_pairs(images[3:], joints[3:], truth[3:], scored[3:]),
+                                 epochs=2, batch=16, width=4)
+    assert not np.allclose(logits[0], longer.matrix(images[0], joints[0]), atol=1e-6)
+
+
 def test_svm8_reads_the_verifiers_logit_and_round_trips_with_it():
     k = 3
     t, d = np.full((k, k), 0.1), np.full((k, k), 0.9)

@@ -212,7 +212,8 @@ def train_pair_verifier(strips: Tensor, lengths: Tensor, truth: Tensor, epochs: 
 
 def stacked_pair_verifier(images: list[np.ndarray], joints: list[np.ndarray], truth: list[np.ndarray],
                           scored: list[np.ndarray], fold: np.ndarray, extra: tuple[Tensor, Tensor, Tensor] | None = None,
-                          progress: bool = False, log=None, **options) -> tuple[PairVerifier, list[np.ndarray]]:
+                          progress: bool = False, log=None, fold_epochs: int | None = None,
+                          **options) -> tuple[PairVerifier, list[np.ndarray]]:
     """The verifier of every image's pairs, and each image's logits out of fold (stacking).
 
     Args:
@@ -220,6 +221,8 @@ def stacked_pair_verifier(images: list[np.ndarray], joints: list[np.ndarray], tr
             truth, scored: ``(P,)`` of their pairs (all pairs ``i < j``, row-major).
         fold: ``(N,)`` the stacking fold of each image. extra: strips that every verifier
             also learns from (:func:`training_pairs` of other images), or None.
+        fold_epochs: the epochs of the fold verifiers (None: ``options``' epochs, as the final
+            verifier's); their logits only teach the body classifier how far to trust the final one.
         options: of :func:`train_pair_verifier`; ``log`` goes to the final verifier's training.
 
     Returns:
@@ -229,14 +232,14 @@ def stacked_pair_verifier(images: list[np.ndarray], joints: list[np.ndarray], tr
     per_image = [training_pairs([g], [xy], [t], [s]) for g, xy, t, s in zip(images, joints, truth, scored)]
     fold = np.asarray(fold)
 
-    def fit(keep, log=None) -> PairVerifier:
+    def fit(keep, log=None, **more) -> PairVerifier:
         parts = [per_image[i] for i in keep] + ([extra] if extra is not None else [])
         strips, lengths, ys = (torch.cat([p[k] for p in parts]) for k in range(3))
-        return train_pair_verifier(strips, lengths, ys, progress=progress, log=log, **options)
+        return train_pair_verifier(strips, lengths, ys, progress=progress, log=log, **{**options, **more})
 
     logits: list = [None] * len(images)
     for f in np.unique(fold):
-        verifier = fit(np.flatnonzero(fold != f))
+        verifier = fit(np.flatnonzero(fold != f), **({"epochs": fold_epochs} if fold_epochs else {}))
         for i in np.flatnonzero(fold == f):
             logits[i] = verifier.matrix(images[i], joints[i])
     return fit(np.arange(len(images)), log), logits
