@@ -13,6 +13,11 @@ two-pixel frame is blank, and correlation > 0.95 over all timed windows (a strok
 frame changes a border cell, which scikit-image then describes from zeroed gradients).
 Extra fields: ``detect_seconds`` (heat map + NMS + context re-scoring of a CSVM),
 ``heatmap_interpolated_seconds``, ``windows``, ``timed_windows``, ``max_abs_difference``.
+
+``window_descriptors_800x600``: the descriptors of 60 windows at each of a CSVM's three levels
+(what joint training computes for every image's negatives, and detection for its proposals),
+each window's cells pooled from its slice of the votes, against gathering every window's pixels
+by index first; asserted equal to the bit.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ import torch
 from PIL import Image, ImageDraw
 from skimage.feature import hog
 
+from linknet.vision.features import blocks_from_votes
 from linknet.vision.joints import JointDetector
 
 
@@ -54,6 +60,31 @@ def _best(fn, repeats: int) -> float:
         fn()
         best = min(best, time.perf_counter() - t)
     return best
+
+
+def _gathered_descriptors(det: JointDetector, votes: torch.Tensor, centres: torch.Tensor, level: int) -> torch.Tensor:
+    """The reference: every window's pixels gathered from the votes by index, then pooled."""
+    g = det.geometries[level]
+    offsets = torch.arange(g.window)
+    rows = (centres[:, 1] + det.pad - g.half)[:, None, None] + offsets[None, :, None]
+    cols = (centres[:, 0] + det.pad - g.half)[:, None, None] + offsets[None, None, :]
+    patches = votes[0].permute(1, 2, 0)[rows, cols].permute(0, 3, 1, 2)  # (N, bins, w, w)
+    return blocks_from_votes(patches, g.cell, det.block).permute(0, 2, 3, 1).reshape(len(centres), -1)
+
+
+def _window_descriptors(det: JointDetector, grey: np.ndarray, repeats: int) -> dict:
+    """``JointDetector.descriptors_at`` for 60 windows (a training image's random negatives) at
+    each of a CSVM's levels, against the reference gather; asserted equal to the bit."""
+    height, width = grey.shape
+    votes = det.votes(grey)
+    g = torch.Generator().manual_seed(2)
+    centres = torch.stack([torch.randint(0, width, (60,), generator=g), torch.randint(0, height, (60,), generator=g)], 1)
+    levels = range(len(det.geometries))
+    for level in levels:
+        assert torch.equal(det.descriptors_at(votes, centres, level), _gathered_descriptors(det, votes, centres, level))
+    return {"seconds": _best(lambda: [det.descriptors_at(votes, centres, k) for k in levels], repeats),
+            "reference_seconds": _best(lambda: [_gathered_descriptors(det, votes, centres, k) for k in levels], repeats),
+            "windows": len(centres), "levels": len(levels)}
 
 
 def run(quick: bool = False) -> dict:
@@ -107,7 +138,8 @@ def run(quick: bool = False) -> dict:
     correlation = float(np.corrcoef(heat[ys, xs], reference)[0, 1])
     assert blank_border.sum() >= timed // 4 and difference[blank_border].max() < 1e-4, difference[blank_border]
     assert correlation > 0.95, correlation
-    return {"joint_detection_800x600": {
+    descriptors = _window_descriptors(csvm, grey, repeats)
+    return {"window_descriptors_800x600": descriptors, "joint_detection_800x600": {
         "seconds": seconds, "reference_seconds": reference_seconds,
         "heatmap_interpolated_seconds": interpolated_seconds, "detect_seconds": detect_seconds,
         "windows": windows, "timed_windows": timed,

@@ -20,6 +20,10 @@ bodies:
   # of the training images' false pairs the verifier learns from: 0.3 (the time of its six fits;
   # chosen on the held-out subsets, docs/studies.md 2026-12-22)
   verifier_train_negatives: 0.3
+  # the five fold verifiers (their out-of-fold logits teach SVM8 how far to trust the final one)
+  # train 6 epochs, the final one 12: 28 min of training instead of 35, the held-out sketchers'
+  # counts unchanged (docs/studies.md 2026-12-22, evening)
+  verifier_fold_epochs: 6
 optimizer:
   constraints: graph
   # `linknet recognize`: the exact search over calibrated evidence (linknet.structure.exact);
