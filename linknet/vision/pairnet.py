@@ -232,14 +232,15 @@ def stacked_pair_verifier(images: list[np.ndarray], joints: list[np.ndarray], tr
     per_image = [training_pairs([g], [xy], [t], [s]) for g, xy, t, s in zip(images, joints, truth, scored)]
     fold = np.asarray(fold)
 
-    def fit(keep, log=None, **more) -> PairVerifier:
+    def fit(keep, fit_options: dict, log=None) -> PairVerifier:
         parts = [per_image[i] for i in keep] + ([extra] if extra is not None else [])
         strips, lengths, ys = (torch.cat([p[k] for p in parts]) for k in range(3))
-        return train_pair_verifier(strips, lengths, ys, progress=progress, log=log, **{**options, **more})
+        return train_pair_verifier(strips, lengths, ys, progress=progress, log=log, **fit_options)
 
+    fold_options = dict(options, epochs=fold_epochs) if fold_epochs else options
     logits: list = [None] * len(images)
     for f in np.unique(fold):
-        verifier = fit(np.flatnonzero(fold != f), **({"epochs": fold_epochs} if fold_epochs else {}))
+        verifier = fit(np.flatnonzero(fold != f), fold_options)
         for i in np.flatnonzero(fold == f):
             logits[i] = verifier.matrix(images[i], joints[i])
-    return fit(np.arange(len(images)), log), logits
+    return fit(np.arange(len(images)), options, log), logits
