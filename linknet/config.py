@@ -33,7 +33,7 @@ from linknet.vision.joints import JOINT_METHODS
 class DataConfig:
     """Which images to train and test on (the paper's MECH135 / MECHS250 stand-ins)."""
 
-    split: Literal["textbook", "sketch"] = "textbook"
+    split: Literal["textbook", "sketch", "both"] = "textbook"  # both: the two splits' images together
     seed: int = 0
     cache_dir: str = "data"          # generated splits are cached here, keyed by config hash
     dataset: str | None = None       # a user's SPEC dataset folder instead of generated data
@@ -95,6 +95,8 @@ class JointConfig:
     context_scales: tuple[float, ...] = (2.0, 3.0)
     # Training images also join rescaled by these factors (1.0: as they are): pins of every size.
     scales: tuple[float, ...] = (1.0,)
+    # ... only the images of these label kinds (textbook, render, sketch); empty: every image
+    scaled_kinds: tuple[str, ...] = ()
     negative_distance: float = 24.0  # px at 800 x 600: negatives lie farther than this from joints
     hard_negatives_per_image: int = 60
     # heat-map peaks off the joints with a root distance above this become hard negatives

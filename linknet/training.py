@@ -14,7 +14,7 @@ import numpy as np
 import torch
 
 from linknet.config import Config, save_config
-from linknet.data.datasets import cached_split, split_subsets
+from linknet.data.datasets import SPLITS, cached_split, split_subsets
 from linknet.data.labels import load_dataset
 from linknet.errors import LinknetError
 from linknet.evaluation.metrics import match_radius, scoring_truth
@@ -41,8 +41,9 @@ def load_training_data(config: Config, progress: bool = False):
         if not test and len(subsets) > 1:
             test = {subsets[-1]}
     else:
-        samples = load_dataset(cached_split(config.data.split, config, progress=progress))
-        _, default_test = split_subsets(config.data.split)
+        splits = SPLITS if config.data.split == "both" else (config.data.split,)
+        samples = [s for split in splits for s in load_dataset(cached_split(split, config, progress=progress))]
+        default_test = [t for split in splits for t in split_subsets(split)[1]]
         test = set(config.data.test_subsets or default_test)
     unknown = test - {s.label.subset for s in samples}
     if unknown:

@@ -248,6 +248,11 @@ def test_rescaled_copies_carry_their_labels():
         ring = lb.joints[:, None] + 6 * f * np.array([[1, 0], [-1, 0], [0, 1], [0, -1]])[None]
         on_ring = im[(ring[..., 1]).astype(int), (ring[..., 0]).astype(int)]
         assert (on_ring.mean(axis=1) < im[rows, cols] - 0.3).all()  # the pin rings moved with the joints
+    # only the kinds named are rescaled; the others join once, as they are
+    sketch = dataclasses.replace(label, kind="sketch")
+    images, labels, origin = rescaled_copies([grey, grey], [dataclasses.replace(label, kind="textbook"), sketch],
+                                             (0.5, 1.0, 1.5), kinds=("textbook", "render"))
+    assert origin == [0, 0, 0, 1] and images[3] is grey and labels[3] is sketch
 
 
 def test_training_at_several_scales_adds_every_copy():

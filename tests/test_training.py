@@ -90,3 +90,20 @@ def test_shipped_checkpoint_is_what_its_config_trains(style):
     model = load_model(ROOT / "linknet" / "models" / f"{style}.pt")
     assert config_to_dict(model.config) == config_to_dict(load_config(ROOT / "configs" / f"{style}.yaml"))
     assert model.calibration is not None and model.calibration.joints.a > 0 and model.calibration.bodies.a > 0
+
+
+def test_both_splits_train_together(tmp_path):
+    """data.split: both trains on the textbook families and the sketchers together and holds
+    out the named subsets of either split."""
+    from linknet.config import Config, DataConfig, RenderConfig
+    from linknet.training import load_training_data
+
+    config = Config(data=DataConfig(split="both", cache_dir=str(tmp_path), test_subsets=("web_app", "sketcher02")),
+                    render=RenderConfig(textbook_count=10, sketchers=2, sketches_per_sketcher=1))
+    train, val = load_training_data(config)
+    assert {s.label.subset for s in val} == {"web_app", "sketcher02"}
+    kinds = {s.label.kind for s in train}
+    assert "sketch" in kinds and kinds & {"textbook", "render"}
+    assert len(train) + len(val) == 12 and {s.label.subset for s in train} >= {"sketcher01", "vector_loop"}
+    both = load_config(ROOT / "configs" / "both.yaml")  # the recipe of one model for every style
+    assert both.data.split == "both" and not both.data.test_subsets

@@ -188,6 +188,9 @@ def optimization_record(candidates: Candidates, result, truth: Truth, radius: fl
         "num_candidate_edges": int(len(candidates.edges)),
         "num_solutions": len(result.solutions),
     }
+    scores = (getattr(result, "extra", None) or {}).get("log_posterior")
+    if scores:  # the exact search's answers' log posteriors, best first
+        record["log_posterior"] = [round(float(v), 4) for v in scores]
     if candidates.joint_probability is not None:
         record["calibration"] = calibration_record(candidates, truth, radius)
     return record

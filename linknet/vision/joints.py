@@ -555,20 +555,19 @@ def _clip_centres(centres: np.ndarray, width: int, height: int) -> np.ndarray:
     return np.stack([np.clip(centres[:, 0], 0, width - 1), np.clip(centres[:, 1], 0, height - 1)], 1)
 
 
-def rescaled_copies(images: list[np.ndarray], labels: list, scales: tuple[float, ...]
-                    ) -> tuple[list[np.ndarray], list, list[int]]:
+def rescaled_copies(images: list[np.ndarray], labels: list, scales: tuple[float, ...],
+                    kinds: tuple[str, ...] = ()) -> tuple[list[np.ndarray], list, list[int]]:
     """Every training image and its label at every scale (1: the image itself), and the index of
-    the original of each copy, originals' copies in order.
+    the original of each copy, originals' copies in order; with ``kinds``, only the images whose
+    label is of one of those kinds are rescaled (the others join once, as they are).
 
     A drawing's pins and bars come in every size; the HOG window does not. Copies drawn larger
     and smaller (bilinear, anti-aliased when shrinking) teach the classifiers pins of sizes no
     training family draws.
     """
-
-
     out_images, out_labels, origin = [], [], []
     for k, (grey, label) in enumerate(zip(images, labels)):
-        for f in scales:
+        for f in (scales if not kinds or label.kind in kinds else (1.0,)):
             if f == 1.0:
                 out_images.append(grey)
                 out_labels.append(label)
@@ -735,7 +734,8 @@ def train_joint_detector(images: list[np.ndarray], labels: list, joint_config: "
     margin), away from joints,
     become negatives, and the SVM is retrained from its previous weights.
 
-    With ``scales`` other than ``(1.0,)``, every image joins at each scale (:func:`rescaled_copies`);
+    With ``scales`` other than ``(1.0,)``, every image (of ``scaled_kinds``, where named) joins at
+    each scale (:func:`rescaled_copies`);
     the copies of one image are all fitted on or all held out.
 
     CSVM: the context classifiers train on the same windows at their larger sizes. The weights of
@@ -768,7 +768,8 @@ def train_joint_detector(images: list[np.ndarray], labels: list, joint_config: "
     if not joint_config.scales or min(joint_config.scales) <= 0:
         raise LinknetError(f"scales must be positive factors, got {list(joint_config.scales)}", "joints.scales")
     held_originals = set(order[:n_hold].tolist())
-    images, labels, origin = rescaled_copies(images, labels, tuple(joint_config.scales))
+    images, labels, origin = rescaled_copies(images, labels, tuple(joint_config.scales),
+                                             tuple(joint_config.scaled_kinds))
     held = [k for k, o in enumerate(origin) if o in held_originals]
     fit = [k for k, o in enumerate(origin) if o not in held_originals]
     run = _JointTraining(detector, images, labels, joint_config, rng, progress)

@@ -1,0 +1,33 @@
+# One model for every style (issue 15), measured and not shipped (docs/studies.md 2026-12-23):
+# the textbook split's seven training families and the sketch split's 22 training sketchers
+# together, validated on both splits' held-out subsets. 20 min on 2 cores:
+#   python train.py --config configs/both.yaml
+# It is as good as the textbook model on the held-out textbook families but 3-7 images of 30 worse
+# than the sketch model on the held-out sketchers and 4-9 of 36 worse than the textbook model on
+# the plotting-library probe, so `linknet recognize` keeps its --style.
+data:
+  split: both
+  seed: 0
+joints:
+  method: csvm
+  foreground: true
+  # every image also at 0.8x and 1.25x (chosen over 1x alone, and over rescaling only the
+  # textbook figures, joints.scaled_kinds, on new images of the training subsets)
+  scales: [0.8, 1.0, 1.25]
+learned:
+  enabled: true
+foreground:
+  fill_holes: false
+bodies:
+  method: svm8
+  verifier_train_negatives: 0.3
+  verifier_fold_epochs: 6
+optimizer:
+  constraints: graph
+  engine: exact
+train:
+  out: runs/both
+  checkpoint: runs/both/both.pt
+  seed: 0
+  # two threads (the shipped configs keep one; see docs/studies.md 2026-12-22, evening)
+  threads: 2
