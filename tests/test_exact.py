@@ -378,3 +378,18 @@ def test_a_spent_budget_searches_near_the_answers_being_corrected(monkeypatch):
     assert res.extra["exhausted"] and res.extra["near"] >= 1 and "fallback" not in res.extra
     assert candidate_edges(res.solutions[0]) == truth
     assert res.extra["log_posterior"] == sorted(res.extra["log_posterior"], reverse=True)
+
+
+def test_the_evaluation_records_the_answers_log_posteriors():
+    from linknet.evaluation.metrics import Truth
+    from linknet.evaluation.protocol import optimization_record
+
+    lk = four_bar()
+    c, _ = calibrated(lk, np.random.default_rng(0))
+    res = exact_optimize(c, EXACT)
+    record = optimization_record(c, res, Truth(lk), 20.0)
+    scores = record["log_posterior"]
+    assert record["merged_rank"] == 1 and len(scores) == len(res.solutions) == record["num_solutions"]
+    assert scores == sorted(scores, reverse=True) and scores[0] == round(res.extra["log_posterior"][0], 4)
+    nsga = optimize(c, OptimizerConfig(runs=1, generations=5), seed=0)
+    assert "log_posterior" not in optimization_record(c, nsga, Truth(lk), 20.0)  # no such score
