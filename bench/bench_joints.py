@@ -15,9 +15,11 @@ Extra fields: ``detect_seconds`` (heat map + NMS + context re-scoring of a CSVM)
 ``heatmap_interpolated_seconds``, ``windows``, ``timed_windows``, ``max_abs_difference``.
 
 ``window_descriptors_800x600``: the descriptors of 60 windows at each of a CSVM's three levels
-(what joint training computes for every image's negatives, and detection for its proposals),
-each window's cells pooled from its slice of the votes, against gathering every window's pixels
-by index first; asserted equal to the bit.
+(what joint training computes for every image's negatives, and detection for its proposals)
+as recognition computes them, every window's cells gathered from the votes' running row sums,
+(their one pass over the votes included) against pooling each window's cells from its slice of the votes (training's way, the shipped
+checkpoints' sums: :func:`linknet.vision.joints.window_pooling`); asserted within 2e-5, and the
+pooled ones equal to the bit to gathering every window's pixels by index first.
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ from PIL import Image, ImageDraw
 from skimage.feature import hog
 
 from linknet.vision.features import blocks_from_votes
-from linknet.vision.joints import JointDetector
+from linknet.vision.joints import _ROW_SUMS, JointDetector, window_pooling
 
 
 def drawing(seed: int = 0, width: int = 800, height: int = 600) -> np.ndarray:
@@ -74,17 +76,25 @@ def _gathered_descriptors(det: JointDetector, votes: torch.Tensor, centres: torc
 
 def _window_descriptors(det: JointDetector, grey: np.ndarray, repeats: int) -> dict:
     """``JointDetector.descriptors_at`` for 60 windows (a training image's random negatives) at
-    each of a CSVM's levels, against the reference gather; asserted equal to the bit."""
+    each of a CSVM's levels from the row sums, against pooling each window from its slice."""
     height, width = grey.shape
     votes = det.votes(grey)
     g = torch.Generator().manual_seed(2)
     centres = torch.stack([torch.randint(0, width, (60,), generator=g), torch.randint(0, height, (60,), generator=g)], 1)
     levels = range(len(det.geometries))
-    for level in levels:
-        assert torch.equal(det.descriptors_at(votes, centres, level), _gathered_descriptors(det, votes, centres, level))
-    return {"seconds": _best(lambda: [det.descriptors_at(votes, centres, k) for k in levels], repeats),
-            "reference_seconds": _best(lambda: [_gathered_descriptors(det, votes, centres, k) for k in levels], repeats),
-            "windows": len(centres), "levels": len(levels)}
+
+    def pooled():
+        with window_pooling():
+            return [det.descriptors_at(votes, centres, k) for k in levels]
+
+    for level, reference in zip(levels, pooled()):
+        assert torch.equal(reference, _gathered_descriptors(det, votes, centres, level))
+        assert (det.descriptors_at(votes, centres, level) - reference).abs().max() < 2e-5
+    def gathered():  # the row sums computed afresh, as once per image
+        _ROW_SUMS.clear()
+        return [det.descriptors_at(votes, centres, k) for k in levels]
+
+    return {"seconds": _best(gathered, repeats), "reference_seconds": _best(pooled, repeats), "windows": len(centres), "levels": len(levels)}
 
 
 def run(quick: bool = False) -> dict:

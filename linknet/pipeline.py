@@ -56,7 +56,14 @@ from linknet.vision.bodies import (
 from linknet.vision.foreground import filter_by_mask, foreground_mask
 from linknet.vision.geodesic import dash_reader
 from linknet.vision.ground import GroundDetector, train_ground_detector
-from linknet.vision.joints import JOINT_METHODS, JointDetector, JointVariant, joint_variants, train_joint_detector
+from linknet.vision.joints import (
+    JOINT_METHODS,
+    JointDetector,
+    JointVariant,
+    joint_variants,
+    train_joint_detector,
+    window_pooling,
+)
 from linknet.vision.learned import FusedJointDetector, fit_fusion, train_learned_detector
 from linknet.vision.prepare import (  # noqa: F401  (the pipeline's first stage, re-exported)
     MIN_INPUT_SIDE,
@@ -559,6 +566,7 @@ def train_verifier(joints, images: list[np.ndarray], labels: list, detections: l
                                        width=b.verifier_width, seed=config.train.seed)
 
 
+@window_pooling()  # the shipped checkpoints' descriptors, to the bit
 def train(images: list[np.ndarray], labels: list, config: Config, progress: bool = False, log=None) -> Model:
     """Fit g1 on every image (fused with the learned pin detector where ``learned.enabled``),
     and g2 by stacked k-fold learning on out-of-fold joint detections (with the learned pair
@@ -624,6 +632,7 @@ class SubsetDetectors:
                    GroundDetector.from_state(state["ground"]) if state.get("ground") else None)
 
 
+@window_pooling()
 def train_subset_detectors(images: list[np.ndarray], labels: list, config: Config, seed: int,
                            progress: bool = False) -> SubsetDetectors:
     """Every detector the split protocol compares, trained on one subset's training images.

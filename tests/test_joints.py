@@ -21,6 +21,7 @@ from linknet.vision.joints import (
     fit_logistic,
     non_maximum_suppression,
     train_joint_detector,
+    window_pooling,
 )
 
 
@@ -112,6 +113,42 @@ def test_votes_of_the_white_padding_are_zero():
     torch.testing.assert_close(votes[..., : 90 + 2 * det.pad, : 100 + 2 * det.pad],
                                orientation_votes(det.padded(grey)))
     assert not votes[..., 90 + 2 * det.pad:, :].any()
+
+
+def test_row_sum_descriptors_equal_the_window_pooled_ones():
+    # recognition gathers every window's cells from the votes' row sums; training pools each
+    # window from its slice (the dense HOG map's sums, to the bit): the same descriptors
+    grey, _ = toy_drawing(np.random.default_rng(9), 640, 480, n=6)
+    det = JointDetector("csvm")
+    votes = det.votes(grey)
+    rng = np.random.default_rng(3)
+    centres = torch.as_tensor(np.concatenate([[[0, 0], [639, 479], [0, 479], [639, 0]],
+                                              rng.integers(0, [640, 480], (40, 2))]), dtype=torch.long)
+    for level in range(3):
+        fast = det.descriptors_at(votes, centres, level)
+        with window_pooling():
+            pooled = det.descriptors_at(votes, centres, level)
+        assert fast.shape == pooled.shape == (len(centres), det.dim)
+        torch.testing.assert_close(fast, pooled, atol=2e-5, rtol=1e-4)
+        assert fast.abs().max() > 0.1  # windows of ink, not only blank paper
+
+
+def test_training_pools_each_window_as_the_shipped_checkpoints_were_trained(monkeypatch):
+    from linknet import pipeline
+    from linknet.config import Config
+    from linknet.vision import joints as joints_module
+
+    seen = []
+
+    def record(*args, **kwargs):
+        seen.append(joints_module._WINDOW_POOLING.get())
+        raise KeyboardInterrupt  # stop the training here
+
+    monkeypatch.setattr(pipeline, "train_joints", record)
+    with pytest.raises(KeyboardInterrupt):
+        pipeline.train([], [], Config())
+    assert seen == [True]
+    assert joints_module._WINDOW_POOLING.get() is False  # and recognition does not
 
 
 def test_augmented_windows_equal_windows_of_the_transformed_image():

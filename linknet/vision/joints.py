@@ -22,7 +22,10 @@ negatives mined from the training images and retraining.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import math
+import weakref
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
@@ -223,6 +226,41 @@ def non_maximum_suppression(heat: Tensor, radius: float, threshold: float = 0.0)
     return rows[keep], cols[keep]
 
 
+#: the running row sums of the last few votes tensors (:func:`row_sums`): ``(weakref, sums)``
+_ROW_SUMS: list = []
+_ROW_SUMS_KEPT = 4
+#: whether :meth:`JointDetector.descriptors_at` pools each window from its slice (see
+#: :func:`window_pooling`)
+_WINDOW_POOLING = contextvars.ContextVar("window_pooling", default=False)
+
+
+def row_sums(votes: Tensor) -> Tensor:
+    """The running sums of ``votes`` ``(1, bins, H', W')`` along each row, channels last:
+    ``(H', W', bins)``, so that ``sums[y, b] - sums[y, a]`` is the sum of row ``y`` over columns
+    ``a + 1 .. b``. Memoised for the last few votes tensors (the same image's votes serve every
+    level and every call of :meth:`JointDetector.descriptors_at`)."""
+    for ref, sums in list(_ROW_SUMS):
+        if ref() is votes:
+            return sums
+    sums = votes[0].permute(1, 2, 0).cumsum(1)  # contiguous, channels last
+    _ROW_SUMS[:] = [(weakref.ref(votes), sums)] + [e for e in _ROW_SUMS if e[0]() is not None][:_ROW_SUMS_KEPT - 1]
+    return sums
+
+
+@contextlib.contextmanager
+def window_pooling():
+    """Within this context :meth:`JointDetector.descriptors_at` pools each window's cells from
+    its own slice of the votes (one pooling call a window: the sums the dense HOG map makes, to
+    the bit); outside it, from the votes' running row sums (:func:`row_sums`; every window in
+    one gather, 3-5x faster an image, descriptors within about 1e-5). Training runs within it,
+    so that ``train.py`` reproduces the shipped checkpoints to the bit; recognition outside."""
+    token = _WINDOW_POOLING.set(True)
+    try:
+        yield
+    finally:
+        _WINDOW_POOLING.reset(token)
+
+
 class JointDetector(nn.Module):
     """The joint detector g1: a root SVM, and for ``method="csvm"`` two context SVMs.
 
@@ -305,14 +343,25 @@ class JointDetector(nn.Module):
         g = self.geometries[level]
         if len(centres) == 0:
             return torch.zeros(0, self.dim)
-        # the cells of each window pooled from its slice of the votes (no copy of the window's
-        # pixels: several times faster than gathering them, and the same numbers)
-        tops = (centres[:, 1] + self.pad - g.half).tolist()
-        lefts = (centres[:, 0] + self.pad - g.half).tolist()
-        cells = torch.cat([F.avg_pool2d(votes[:, :, t:t + g.window, s:s + g.window], g.cell)
-                           for t, s in zip(tops, lefts)])
-        blocks = blocks_from_cells(cells, self.block)
-        return blocks.permute(0, 2, 3, 1).reshape(len(centres), -1)
+        if _WINDOW_POOLING.get():
+            tops = (centres[:, 1] + self.pad - g.half).tolist()
+            lefts = (centres[:, 0] + self.pad - g.half).tolist()
+            cells = torch.cat([F.avg_pool2d(votes[:, :, t:t + g.window, s:s + g.window], g.cell)
+                               for t, s in zip(tops, lefts)])
+            return blocks_from_cells(cells, self.block).permute(0, 2, 3, 1).reshape(len(centres), -1)
+        # Each cell's sum is a difference of the votes' running sums along its pixel rows, then
+        # a sum over its rows: every window gathered at once from the row sums (computed once
+        # per votes tensor), rather than one pooling call per window.
+        sums = row_sums(votes)  # (H', W', bins)
+        n, across, width = len(centres), g.window // g.cell, sums.shape[1]
+        rows = (centres[:, 1] + self.pad - g.half)[:, None] + torch.arange(g.window)
+        # the column before each cell's first (windows start at column 1 or later: self.pad)
+        cols = (centres[:, 0] + self.pad - g.half - 1)[:, None] + torch.arange(across + 1) * g.cell
+        flat = (rows[:, :, None] * width + cols[:, None, :]).reshape(-1)
+        edges = sums.view(-1, sums.shape[2]).index_select(0, flat).view(n, g.window, across + 1, -1)
+        cells = (edges[:, :, 1:] - edges[:, :, :-1]).view(n, across, g.cell, across, -1).sum(2)
+        blocks = blocks_from_cells(cells.permute(0, 3, 1, 2) / (g.cell * g.cell), self.block)
+        return blocks.permute(0, 2, 3, 1).reshape(n, -1)
 
     def augmented_descriptors(self, padded: Tensor, centres: Tensor, level: int = 0,
                               transforms: tuple[str, ...] = AUGMENTATIONS) -> Tensor:
