@@ -26,6 +26,7 @@ from __future__ import annotations
 import hashlib
 import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -142,8 +143,15 @@ class Stages:
     def score_pairs(self, grey: np.ndarray, xy: np.ndarray, conf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """g2 on every pair of joints: ``(pairs (P, 2), confidence (P,))``."""
         det = self.body_detector
-        features = cached_geodesic_features(grey, xy, det.geodesic, self.feature_cache) if len(xy) > 1 else None
-        return det.score_pairs(grey, xy, conf, features)
+        if len(xy) < 2:
+            return det.score_pairs(grey, xy, conf)
+        # the segments' features (the pair verifier's network and SciPy's filters, which let go
+        # of the GIL) are computed beside the geodesic search (scikit-image's MCP, which holds
+        # it): both cores at work, the same numbers
+        with ThreadPoolExecutor(1) as pool:
+            segment = pool.submit(det.segment_features, grey, xy)
+            features = cached_geodesic_features(grey, xy, det.geodesic, self.feature_cache)
+            return det.score_pairs(grey, xy, conf, features, segment.result())
 
     def calibrate(self, candidates: Candidates) -> Candidates:
         """The candidates with their calibrated probabilities (as they are without a calibration)."""

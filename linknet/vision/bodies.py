@@ -257,8 +257,22 @@ class BodyDetector:
             z = quadratic_map(z)
         return ((z @ self.weight + self.bias) / norm).numpy()
 
+    def segment_features(self, grey: np.ndarray, joints: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """What the method reads along each pair's straight segment, ``(K, K)`` each: the
+        segment's ink (:func:`~linknet.vision.geodesic.segment_ink`) and the pair verifier's
+        logits, each None where the method does not read it."""
+        segment = verified = None
+        if "segment_ink" in self.entry.features:
+            segment = segment_ink(grey, joints, **_ink_options(self.geodesic))
+        if "pair_net" in self.entry.features:
+            if self.verifier is None:
+                raise ValueError(f"this {self.method} body detector has no pair verifier")
+            verified = self.verifier.matrix(grey, joints)
+        return segment, verified
+
     def score_pairs(self, grey: np.ndarray, joints: np.ndarray, joint_confidence: np.ndarray,
-                    features: tuple[np.ndarray, ...] | None = None
+                    features: tuple[np.ndarray, ...] | None = None,
+                    segment_features: tuple[np.ndarray | None, np.ndarray | None] | None = None
                     ) -> tuple[np.ndarray, np.ndarray]:
         """Every pair of candidate joints with its confidence (the PR curves of Figures 16, 19).
 
@@ -267,6 +281,7 @@ class BodyDetector:
             joints: ``(K, 2)`` candidate joints ``(x, y)``; joint_confidence: ``(K,)``.
             features: precomputed ``(time, distance, through)`` of these joints (a cache, see
                 :func:`cached_geodesic_features`), else computed.
+            segment_features: precomputed :meth:`segment_features` of these joints, else computed.
 
         Returns:
             ``(pairs (P, 2), confidence (P,))``, all ``P = K (K - 1) / 2`` pairs ``i < j``.
@@ -280,13 +295,7 @@ class BodyDetector:
         if features is None:
             features = geodesic_features(grey, joints, through=True, **self.geodesic)
         time, distance, through = features
-        segment = verified = None
-        if "segment_ink" in self.entry.features:
-            segment = segment_ink(grey, joints, **_ink_options(self.geodesic))
-        if "pair_net" in self.entry.features:
-            if self.verifier is None:
-                raise ValueError(f"this {self.method} body detector has no pair verifier")
-            verified = self.verifier.matrix(grey, joints)
+        segment, verified = segment_features or self.segment_features(grey, joints)
         return all_pairs(len(joints)), self.confidence(pair_features(time, distance, conf, self.method,
                                                                      through, segment, verified))
 
