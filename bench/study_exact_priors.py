@@ -2,7 +2,7 @@
 
     python bench/study_exact_priors.py textbook|sketch [--count 40] [--checkpoint MODEL.pt]
         [--body-priors ...] [--frame-priors ...] [--no-reference] [--max-nodes N] [--strongest K ...]
-        [--evidence marginal|conditional] [--ground on|off]
+        [--evidence marginal|conditional] [--ground on|off] [--tracer-priors none 1.0 ...]
 
 Draws ``count`` new images of the split's *training* families (or sketchers) with a seed no
 training run uses, recognizes them with the shipped model of the split (its vision stages once
@@ -14,7 +14,8 @@ often its node budget ran out and how often a fallback answered. ``--max-nodes``
 ``--strongest`` change the exact search's budget and its fallback searches on the most probable
 joints (:data:`linknet.structure.exact.MAX_NODES`, :data:`~linknet.structure.exact.STRONGEST`;
 ``--strongest 0``: none, NSGA-II answers where the budget runs out). ``--ground off`` leaves the
-ground detector's evidence out (``optimizer.ground_evidence``). The held-out subsets and the
+ground detector's evidence out (``optimizer.ground_evidence``); ``--tracer-priors`` adds a grid of
+``optimizer.tracer_prior`` (``none``: no tracers). The held-out subsets and the
 real drawings take no part.
 """
 from __future__ import annotations
@@ -76,6 +77,8 @@ def main(argv=None) -> int:
                    help="the exact search's edge evidence (optimizer.edge_evidence; default: the model's)")
     p.add_argument("--ground", choices=["on", "off"], default=None,
                    help="the ground symbols' evidence (optimizer.ground_evidence; default: the model's)")
+    p.add_argument("--tracer-priors", nargs="+", default=None,
+                   help="the grid's tracer priors in nats ('none': no tracers; default: the model's)")
     p.add_argument("--max-nodes", type=int, default=exact.MAX_NODES, help="the exact search's node budget")
     p.add_argument("--strongest", type=int, nargs="+", default=list(exact.STRONGEST),
                    help="joint counts of the fallback searches (0: none)")
@@ -99,13 +102,16 @@ def main(argv=None) -> int:
             cands = candidates_to_input(candidates(model, prep.grey), prep)
             items.append((cands, scoring_truth(label), match_radius(label.width, label.height)))
     rows = []
-    settings = [] if args.no_reference else [(None, None)]
-    settings += [(b, f) for f in args.frame_priors for b in args.body_priors]
-    for body_prior, frame_prior in settings:
+    tracers = ([None if t == "none" else float(t) for t in args.tracer_priors] if args.tracer_priors
+               else [model.config.optimizer.tracer_prior])
+    settings = [(None, None, None)] if not args.no_reference else []
+    settings += [(b, f, t) for t in tracers for f in args.frame_priors for b in args.body_priors]
+    for body_prior, frame_prior, tracer_prior in settings:
         if body_prior is None:  # the reference: NSGA-II (fast, five runs) and its default ordering
             config = replace(model.config.optimizer, engine="fast")
         else:
-            config = replace(model.config.optimizer, engine="exact", body_prior=body_prior, frame_prior=frame_prior)
+            config = replace(model.config.optimizer, engine="exact", body_prior=body_prior, frame_prior=frame_prior,
+                             tracer_prior=tracer_prior)
         recs, seconds, spent, fallbacks = [], [], 0, 0
         for c, truth, radius in items:
             t0 = time.perf_counter()
@@ -124,7 +130,7 @@ def main(argv=None) -> int:
                "mean_seconds": float(np.mean(seconds)), "max_seconds": float(np.max(seconds)),
                "budget_spent": spent, "fallbacks": fallbacks}
         if body_prior is not None:
-            row.update(max_nodes=exact.MAX_NODES, strongest=list(exact.STRONGEST), evidence=config.edge_evidence,
+            row.update(tracer_prior=tracer_prior, max_nodes=exact.MAX_NODES, strongest=list(exact.STRONGEST), evidence=config.edge_evidence,
                        ground=config.ground_evidence and model.ground is not None)
         rows.append(row)
         print(json.dumps(row), flush=True)

@@ -27,6 +27,9 @@ optimizer:
   # `linknet recognize`: the exact search over calibrated evidence (linknet.structure.exact);
   # evaluate.py's conditions 1-10 run NSGA-II as the paper does
   engine: exact
+  # a free end of a plate may be a tracer (a coupler point drawn like a pin) for 3 nats rather
+  # than a ground pivot (chosen on new images of the training families, docs/studies.md 2026-12-23)
+  tracer_prior: 3.0
 train:
   out: runs/textbook
   checkpoint: linknet/models/textbook.pt

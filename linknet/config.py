@@ -199,6 +199,10 @@ class OptimizerConfig:
     # the exact engine reads the drawn ground symbols: each chosen pivot adds its log-odds of
     # being a ground pivot (the model's ground detector, linknet.vision.ground; none: no term)
     ground_evidence: bool = True
+    # the exact engine may mark a free end of a plate as a tracer (a coupler point drawn like a
+    # pin, on one body: not a joint of the answer) for this many nats, rather than ground it;
+    # null: no tracers, every free end is a ground pivot
+    tracer_prior: float | None = None
 
 
 @dataclass(frozen=True)

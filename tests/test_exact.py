@@ -393,3 +393,66 @@ def test_the_evaluation_records_the_answers_log_posteriors():
     assert scores == sorted(scores, reverse=True) and scores[0] == round(res.extra["log_posterior"][0], 4)
     nsga = optimize(c, OptimizerConfig(runs=1, generations=5), seed=0)
     assert "log_posterior" not in optimization_record(c, nsga, Truth(lk), 20.0)  # no such score
+
+
+def _with_coupler_point(lk, rng, false_joints: int | None = 1):
+    """Candidates of ``lk`` with probabilities drawn at random (``false_joints`` false ones;
+    None: the true joints and edges alone), plus a coupler point: a joint off the middle of a
+    link's pins, joined to both by candidate edges (a plate's third corner)."""
+    if false_joints is None:
+        edges = sorted(tuple(sorted(e)) for e in lk.edges)
+        c = Candidates(lk.joints, np.ones(lk.num_joints), edges, np.ones(len(edges)),
+                       rng.uniform(0.3, 0.95, lk.num_joints), rng.uniform(0.3, 0.95, len(edges)))
+    else:
+        c = random_candidates(lk, rng, false_joints)
+    a, b = (int(v) for v in c.edges[-1])
+    point = (c.joints[a] + c.joints[b]) / 2 + [3.0, 8.0]
+    p = c.num_joints
+    edges = sorted([tuple(e) for e in c.edges.tolist()] + [(a, p), (b, p)])
+    old = {tuple(e): k for k, e in enumerate(c.edges.tolist())}
+    ep = np.array([c.edge_probability[old[e]] if e in old else rng.uniform(0.6, 0.95) for e in edges])
+    jp = np.append(c.joint_probability, rng.uniform(0.6, 0.95))
+    return Candidates(np.vstack([c.joints, point]), jp, edges, ep, jp, ep)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_branch_and_bound_equals_brute_force_with_tracers(seed):
+    # a free end of a plate may be a tracer for the prior's nats instead of a ground pivot:
+    # the bound and the zero-DOF pruning stay exact (brute force agrees; of equal scores either
+    # order), with every kind of evidence
+    rng = np.random.default_rng(60 + seed)
+    lk, false_joints = [(four_bar(), 1), (watt_six_bar(), None), (stephenson_six_bar(), None)][seed % 3]
+    c = _with_coupler_point(lk, rng, false_joints)
+    q = rng.uniform(0.05, 0.95, len(c.edges)) if seed >= 3 else None
+    pg = rng.uniform(0.02, 0.98, c.num_joints) if seed >= 3 else None
+    for prior in (0.5, 2.0):
+        options = dict(tracer_prior=prior, pair_given_joints=q, ground_probability=pg)
+        fast = ExactSearch(c, **options).solve(5)
+        slow = brute_force(ExactSearch(c, **options), 5)
+        assert fast and [h.log_posterior for h in fast] == pytest.approx([h.log_posterior for h in slow])
+        assert (sorted((round(h.log_posterior, 6), h.edge_present.tolist()) for h in fast)
+                == sorted((round(h.log_posterior, 6), h.edge_present.tolist()) for h in slow))
+    with pytest.raises(ValueError, match="tracer prior"):
+        ExactSearch(c, tracer_prior=-1.0)
+
+
+def test_a_coupler_point_drawn_like_a_pin_is_a_tracer_not_a_pivot():
+    # a four-bar (pivots 0 and 3) whose coupler 1-2 carries a coupler point 4 drawn like a pin:
+    # seen as confidently as the pins, with confident edges to both coupler pins. A pin must
+    # join two bodies, so without tracers the search can only ground it (or leave it out); as a
+    # tracer of the coupler plate it is explained, and the answer is the four-bar alone
+    joints = [[-30, 0], [-20, 25], [25, 30], [30, 0], [5, 60]]
+    edges = [(0, 1), (1, 2), (1, 4), (2, 3), (2, 4)]
+    jp = np.array([0.9, 0.9, 0.9, 0.9, 0.97])
+    ep = np.array([0.95, 0.95, 0.97, 0.95, 0.97])
+    c = Candidates(joints, jp, edges, ep, jp, ep)
+    four_bar_edges = frozenset({(0, 1), (1, 2), (2, 3)})
+    plain = optimize(c, EXACT, seed=0)
+    assert candidate_edges(plain.solutions[0]) != four_bar_edges  # the point is used as a pin
+    res = optimize(c, OptimizerConfig(engine="exact", tracer_prior=3.0), seed=0)
+    top = res.solutions[0]
+    assert candidate_edges(top) == four_bar_edges and 4 not in top.candidate_joints
+    assert sorted(top.candidate_joints[g] for g in top.linkage.ground) == [0, 3]
+    # it scores the point's evidence less the prior's 3 nats
+    assert res.extra["log_posterior"][0] == pytest.approx(
+        sum(np.log(p / (1 - p)) for p in jp) + sum(np.log(p / (1 - p)) for p in ep) - 3 * 1.5 - 3.0)

@@ -6,7 +6,7 @@ frame (SPEC section 1: a drawn frame link is an edge; its joints are ground pivo
 body prior), and a set of ground pivots. Its score is a log posterior, up to a constant::
 
     sum_used_joints logit(p_j) + sum_used_edges logit(q_e) - body_prior * moving_bodies
-                               - frame_prior * frame_bodies
+                               - frame_prior * frame_bodies - tracer_prior * tracers
 
 with ``p_j``, ``q_e`` the calibrated probabilities of the candidates (:mod:`linknet.calibration`;
 every candidate is an independent Bernoulli event, used or not, so ``sum_used log p + sum_unused
@@ -33,6 +33,12 @@ describes, all enforced exactly):
 - Grübler's count on the moving bodies fixes the number of ground pivots g, ``3 B - 2 sum_b |b|
   + 2 U - 2 g = dof`` (U used joints); every joint on a single moving body (a free end) and every
   frame joint is a pivot, and g >= 2;
+- with a tracer prior (``optimizer.tracer_prior``; None: none), a free end of a plate may be a
+  *tracer* instead of a pivot, at most :data:`MAX_TRACERS` of them: a coupler point drawn like a
+  pin, a point of one body that is no joint. The hypothesis keeps its joint's and edges'
+  evidence and pays the prior; the answer leaves it out with its edges (Grübler's count is the
+  same: the plate keeps two joints or more). Without it a confident coupler point can only be
+  grounded or dropped, and figures that draw one get an answer built around it as a pivot;
 - the GRAPH-THEORETIC constraints of Appendix A on the moving bodies (connected, no zero-DOF
   subgraph), and one numerical degree of freedom at the drawn pose with the pivots chosen by
   :func:`~linknet.structure.optimize.lowest_ground_set` (the lowest qualifying set; figures draw
@@ -65,6 +71,7 @@ several seconds an image; the branch and bound is tens of milliseconds on the sa
 from __future__ import annotations
 
 import functools
+import itertools
 import operator
 import sys
 import time
@@ -97,6 +104,8 @@ if TYPE_CHECKING:
 
 # scores within this many nats are equal
 TIE = 1e-9
+# the most tracers (coupler points drawn like pins) one hypothesis marks (ExactSearch's tracer_prior)
+MAX_TRACERS = 2
 # the search's budget of nodes; see exact_optimize
 MAX_NODES = 60_000
 # where the budget runs out before any valid mechanism, the search runs again on the 6 and on
@@ -180,11 +189,18 @@ class ExactSearch:
                  dof: int = 1, max_body_joints: int = 4, constraints: str = "graph",
                  max_bodies: int = 1000, max_nodes: int = 400_000, max_ground: int = 4,
                  held: Held | None = None, pair_given_joints: np.ndarray | None = None,
-                 ground_probability: np.ndarray | None = None):
+                 ground_probability: np.ndarray | None = None, tracer_prior: float | None = None):
         self.candidates = candidates
+        if tracer_prior is not None and tracer_prior < 0:
+            raise ValueError(f"the tracer prior is a cost in nats (>= 0), got {tracer_prior}")
+        self.tracer_prior = None if tracer_prior is None else float(tracer_prior)
         n, e = candidates.num_joints, candidates.edges
         self.n, self.m = n, len(e)
         self.edge_index = {(int(i), int(j)): k for k, (i, j) in enumerate(e.tolist())}
+        self.incident = [0] * n  # each joint's candidate edges, a bit mask
+        for (i, j), k in self.edge_index.items():
+            self.incident[i] |= 1 << k
+            self.incident[j] |= 1 << k
         graph = nx.Graph()
         graph.add_nodes_from(range(n))
         graph.add_edges_from(self.edge_index)
@@ -286,6 +302,13 @@ class ExactSearch:
         # a joint on two bodies bears two shares; a ground pivot may bear one (at most max_ground)
         self.positive_odds = [max(0.0, float(w) - a - b) if np.isfinite(b) else 0.0
                               for w, (a, b) in zip(self.joint_odds, two)]
+        # a tracer (tracer_prior) bears one share and pays the prior: what a joint of a plate
+        # may bring that way, where it is more than as a pin
+        self.plate_joints = {j for body in self.bodies if len(body) >= 3 for j in body}
+        if self.tracer_prior is not None:
+            for j in self.plate_joints:
+                a = two[j][0]
+                self.positive_odds[j] = max(self.positive_odds[j], float(self.joint_odds[j]) - a - self.tracer_prior)
         self.ground_odds = [max(0.0, float(w) - a) - t if np.isfinite(a) else 0.0
                             for w, (a, _), t in zip(self.joint_odds, two, self.positive_odds)]
         self.frame_relief = max(0.0, self.body_prior - self.frame_prior)
@@ -355,7 +378,7 @@ class ExactSearch:
         top = self._bound(0, 0, 0, False) + self.ground_cap
         worst = (sum(abs(v) for v in self.evidence) + float(np.abs(self.joint_odds).sum())
                  + len(self.bodies) * max(self.body_prior, self.frame_prior) - float(self.pair_cost.sum())
-                 + float(np.abs(self.ground_log_odds).sum()))
+                 + float(np.abs(self.ground_log_odds).sum()) + (self.tracer_prior or 0.0) * len(self.plate_joints))
         step = 4.0
         while True:
             # a pass looks only above a floor (4 nats below the best case, then 8, 16, ...): the
@@ -492,8 +515,8 @@ class ExactSearch:
         marks = []
         ok = True
         for j in self.closes[b]:
-            if counts[j] != 1:
-                continue
+            if counts[j] != 1 or self._may_trace(j, chosen, frame):
+                continue  # on two moving bodies, or perhaps a tracer (no pivot)
             for c in chosen:
                 body = self.bodies[c]
                 if body is not frame and j in body:
@@ -507,31 +530,61 @@ class ExactSearch:
             touch[k] -= 1
 
     def _leaf(self, used: int, score: float, counts: list, moving: int, frame, chosen) -> None:
-        old = self._found.get(used)
         if used & self.held_mask != self.held_mask or moving < 3:
             return
         bodies = [self.bodies[b] for b in chosen if self.bodies[b] != frame]
         joints = sorted({j for body in bodies for j in body})
-        reach = score + self._ground_bound(sum(1 << j for j in joints))
-        if reach <= self._kth or (old is not None and old.log_posterior > reach + TIE):
-            return
         frame_joints = set(frame or ())
         if any(counts[j] == 0 for j in frame_joints):
             return  # a frame pivot that carries no moving body
-        forced = tuple(sorted({j for j in joints if counts[j] == 1} | frame_joints | set(self.held.ground)))
+        g2 = 3 * moving - 2 * sum(len(body) for body in bodies) + 2 * len(joints) - self.dof
+        if g2 % 2 or g2 // 2 > self.max_ground:
+            return
+        free = {j for j in joints if counts[j] == 1}
+        options = [j for j in sorted(free) if self._may_trace(j, chosen, frame)]
+        for size in range(min(len(options), MAX_TRACERS) + 1):
+            for tracers in itertools.combinations(options, size):
+                self._answer(used, score, bodies, joints, free, frame, frame_joints, g2 // 2, set(tracers))
+
+    def _may_trace(self, j: int, chosen, frame) -> bool:
+        """Whether the free end ``j`` may be a tracer: a marked point of its one moving body, a
+        plate, that no other body joins there (a coupler point drawn like a pin), rather than a
+        ground pivot. Only with a tracer prior; never a frame joint or a held one."""
+        if self.tracer_prior is None or j not in self.plate_joints or j in self.held_joints or j in self.not_ground:
+            return False
+        if frame is not None and j in frame:
+            return False
+        return any(len(self.bodies[c]) >= 3 and j in self.bodies[c] and self.bodies[c] != frame for c in chosen)
+
+    def _answer(self, used, score, bodies, joints, free, frame, frame_joints, g, tracers) -> None:
+        """The leaf's hypothesis with the free ends ``tracers`` as tracers (their edges and the
+        prior's nats taken out, Grübler's count unchanged: each leaves a plate of two or more
+        joints) and every other free end a ground pivot."""
+        if tracers:
+            bodies = [tuple(v for v in body if v not in tracers) for body in bodies]
+            if any(len(body) < 2 for body in bodies):
+                return
+            joints = [j for j in joints if j not in tracers]
+            for j in tracers:
+                used &= ~self.incident[j]
+            score -= self.tracer_prior * len(tracers)
+        old = self._found.get(used)
+        reach = score + self._ground_bound(sum(1 << j for j in joints))
+        if reach <= self._kth or (old is not None and old.log_posterior > reach + TIE):
+            return
+        forced = tuple(sorted((free - tracers) | frame_joints | set(self.held.ground)))
         if self.not_ground.intersection(forced) or not self.held_joints <= set(joints) | frame_joints:
             return
-        g2 = 3 * moving - 2 * sum(len(body) for body in bodies) + 2 * len(joints) - self.dof
-        if g2 % 2 or g2 // 2 < max(2, len(forced)) or g2 // 2 > self.max_ground:
+        if g < max(2, len(forced)):
             return
         if self.ground_evidence:  # the most the pivots can bring: the forced ones and the best others
             odds = self.ground_log_odds
             others = sorted((odds[j] for j in joints if j not in forced and j not in self.not_ground), reverse=True)
-            extra = g2 // 2 - len(forced)
+            extra = g - len(forced)
             reach = score + float(odds[list(forced)].sum()) + float(sum(others[:extra]))
             if len(others) < extra or reach <= self._kth or (old is not None and old.log_posterior > reach + TIE):
                 return
-        hyp = self._valid(used, score, bodies, frame, joints, forced, g2 // 2)
+        hyp = self._valid(used, score, bodies, frame, joints, forced, g)
         if hyp is None or hyp.log_posterior <= self._kth:  # its pivots' evidence brought it below
             return
         if (old is None or hyp.log_posterior > old.log_posterior + TIE
@@ -637,7 +690,7 @@ def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int 
         search = ExactSearch(candidates, config.body_prior, config.frame_prior, config.dof,
                              config.max_body_joints, config.constraints, max_nodes=MAX_NODES,
                              held=held, pair_given_joints=_given_joints(candidates, config),
-                             ground_probability=_ground(candidates, config))
+                             ground_probability=_ground(candidates, config), tracer_prior=config.tracer_prior)
         problem = StructureProblem(candidates, config.constraints, config.min_joint_distance)
         scored = [(hyp.log_posterior, hypothesis_solution(problem, hyp)) for hyp in search.solve(config.k_best)]
         extra.update(nodes=search.nodes, exhausted=search.exhausted)
@@ -703,7 +756,7 @@ def _near_search(candidates: Candidates, config, held: Held, near) -> list[tuple
                  frozenset(index[j] for j in held.ground), frozenset(index[j] for j in held.not_ground if j in index))
     search = ExactSearch(sub, config.body_prior, config.frame_prior, config.dof, config.max_body_joints,
                          config.constraints, max_nodes=MAX_NODES, held=local, pair_given_joints=_given_joints(sub, config),
-                         ground_probability=_ground(sub, config))
+                         ground_probability=_ground(sub, config), tracer_prior=config.tracer_prior)
     problem = StructureProblem(candidates, config.constraints, config.min_joint_distance)
     out = []
     for hyp in search.solve(config.k_best):
