@@ -252,7 +252,7 @@ def window_pooling():
     """Within this context :meth:`JointDetector.descriptors_at` pools each window's cells from
     its own slice of the votes (one pooling call a window: the sums the dense HOG map makes, to
     the bit); outside it, from the votes' running row sums (:func:`row_sums`; every window in
-    one gather, 3-5x faster an image, descriptors within about 1e-5). Training runs within it,
+    one gather, 2-5x faster an image, descriptors within about 1e-5). Training runs within it,
     so that ``train.py`` reproduces the shipped checkpoints to the bit; recognition outside."""
     token = _WINDOW_POOLING.set(True)
     try:
