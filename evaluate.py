@@ -10,7 +10,8 @@ subsets only, and every test image is scored for joint AP (SVM, CSVM, SVM+FG, CS
 Table 5, the optimization metrics (solvable, solved, top-1/top-5, user effort ratio).
 ``--data``: no training; the given (or shipped) model on every image of a SPEC dataset.
 ``--held-out``: the same on the split's three held-out subsets (what ``--split`` tests on; the
-shipped models are trained on the other subsets only).
+shipped models are trained on the other subsets only). ``--set optimizer.KEY=VALUE`` (repeatable)
+changes a search setting, as ``linknet recognize --set`` does; the cache key holds it.
 
 Both write OUT/results.json, OUT/report.md with PNG charts, TensorBoard logs (``--logdir``,
 default OUT/tb), and cache each finished image under OUT/cache so that a killed run resumes.
@@ -49,8 +50,8 @@ from linknet.evaluation.report import (
 )
 from linknet.executor import make_executor
 from linknet.fileio import atomic_write_json
-from linknet.interface.cli import executor_arguments
-from linknet.interface.recognize import load_default_model
+from linknet.interface.cli import executor_arguments, optimizer_settings
+from linknet.interface.recognize import load_default_model, with_optimizer
 from linknet.pipeline import load_model, model_stages
 from linknet.structure.exact import ENGINES
 from linknet.structure.optimize import describe_search
@@ -80,6 +81,9 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help="how labelled frame links between ground pivots are scored (default: the config's)")
     p.add_argument("--engine", choices=ENGINES.names(),
                    help="--data: the structure search (default: the model's config, optimizer.engine)")
+    p.add_argument("--set", action="append", default=[], metavar="optimizer.KEY=VALUE",
+                   help="change a search setting of the model (--data, --held-out) or the config (--split), "
+                        "e.g. --set optimizer.tracer_prior=null")
     p.add_argument("--seed", type=int, default=0, help="--data: optimizer seed")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     executor_arguments(p)
@@ -109,7 +113,8 @@ def split_main(args, executor=None) -> tuple[Path, Path]:
     """``--split``: the paper's protocol; returns the output folder and the report."""
     start, start_cpu = time.perf_counter(), time.process_time()
     default = Path("configs") / f"{args.split}.yaml"
-    config = load_config(args.config or (default if default.is_file() else None))
+    config = load_config(args.config or (default if default.is_file() else None),
+                         {f"optimizer.{k}": v for k, v in optimizer_settings(args.set).items()})
     config = _with_eval(config, args, split=args.split)
     out = Path(args.out or f"runs/eval-{args.split}")
     conditions = parse_conditions(args.conditions) if args.conditions else parse_conditions(config.evaluate.conditions)
@@ -165,6 +170,7 @@ def data_main(args, executor=None) -> tuple[Path, Path]:
         data = Path(args.data)
         samples = load_dataset(data)
         out = Path(args.out or f"runs/eval-{data.resolve().name}")
+    model = with_optimizer(model, optimizer_settings(args.set))
     if args.engine:
         model = replace(model, config=replace(model.config, optimizer=replace(model.config.optimizer,
                                                                               engine=args.engine)))

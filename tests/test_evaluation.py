@@ -346,3 +346,29 @@ def test_accumulate_seconds_adds_the_runs_of_one_folder(tmp_path):
     # Detectors trained again replace the old training time.
     assert accumulate_seconds(path, {"training": 80.0}, replace=("training",))["training"] == 80.0
     assert json.loads(path.read_text()) == {"training": 80.0, "evaluation": 42.5}
+
+
+def test_evaluate_script_changes_search_settings_with_set(tmp_path):
+    # --set optimizer.KEY=VALUE changes the shipped model's search, as `linknet recognize --set`
+    # does; anything but an optimizer setting is a clear error
+    import importlib.util
+    import json
+
+    from linknet.config import load_config
+    from linknet.data.datasets import generate_split
+    from linknet.errors import LinknetError
+
+    spec = importlib.util.spec_from_file_location("evaluate_script", Path(__file__).parents[1] / "evaluate.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    data = generate_split("textbook", tmp_path / "data", load_config(), count=2, seed=5)
+    out = tmp_path / "out"
+    assert script.main(["--data", str(data), "--out", str(out), "--no-progress", "--workers", "1",
+                        "--set", "optimizer.k_best=2", "--set", "optimizer.tracer_prior=null"]) == 0
+    predictions = [json.loads(p.read_text()) for p in (out / "predictions").glob("*.json")]
+    assert len(predictions) == 2 and all(1 <= len(p["solutions"]) <= 2 for p in predictions)
+    key = json.dumps(json.loads((out / "cache" / "key.json").read_text()))
+    assert '"k_best": 2' in key and '"tracer_prior": null' in key
+    for bad, message in (("optimizer.nonesuch=1", "nonesuch"), ("joints.method=svm", "only the optimizer")):
+        with pytest.raises(LinknetError, match=message):
+            script.main(["--data", str(data), "--out", str(tmp_path / "bad"), "--no-progress", "--set", bad])

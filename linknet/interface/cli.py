@@ -101,7 +101,7 @@ def _cmd_import_labelme(args) -> int:
     return 0
 
 
-def _recognize_settings(items: list[str]) -> dict:
+def optimizer_settings(items: list[str]) -> dict:
     """``--set optimizer.KEY=VALUE`` items as ``{KEY: value}`` (values parsed as YAML)."""
     import yaml
 
@@ -133,7 +133,7 @@ def _cmd_recognize(args) -> int:
     from linknet.pipeline import load_model
 
     settings = BatchSettings(seed=args.seed, animate=args.animate, crank=parse_crank(args.crank, "--crank"))
-    overrides = _recognize_settings(args.set)
+    overrides = optimizer_settings(args.set)
     images = expand_inputs(args.images)
     out = Path(args.out)
     kinds = (".json", ".png") + ((".gif", ".csv") if args.animate else ())
