@@ -152,12 +152,18 @@ class Solution:
 
     ``linkage`` holds the solution's own joints (coordinates), edges and ground pivots;
     ``candidate_joints`` maps each of its joints back to an index of the candidates.
+    ``extra_points`` ``(T, 2)``: the points the search took for tracers (coupler points drawn
+    like pins, no joints: SPEC section 1's ``extra_points``), each on the body
+    ``extra_point_bodies[t]`` (an index of ``linkage.bodies``), which it moves with; written as
+    the optional keys of the same names.
     """
 
     linkage: Linkage
     candidate_joints: tuple[int, ...] = ()
     feasible: bool = False
     objectives: dict[str, float] = field(default_factory=dict)
+    extra_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    extra_point_bodies: tuple[int, ...] = ()
 
     def to_json(self, rank: int) -> dict[str, Any]:
         lk = self.linkage
@@ -172,6 +178,9 @@ class Solution:
         }
         if self.candidate_joints:
             out["candidate_joints"] = [int(c) for c in self.candidate_joints]
+        if len(self.extra_points):
+            out["extra_points"] = [[round(float(x), 2), round(float(y), 2)] for x, y in self.extra_points]
+            out["extra_point_bodies"] = [int(b) for b in self.extra_point_bodies]
         return out
 
     @classmethod
@@ -179,8 +188,12 @@ class Solution:
         try:
             lk = Linkage(np.asarray(data["joints"], np.float64).reshape(-1, 2),
                          [tuple(e) for e in data["edges"]], data.get("ground", []))
+            points = np.asarray(data.get("extra_points", []), np.float64).reshape(-1, 2)
+            bodies = tuple(int(b) for b in data.get("extra_point_bodies", ()))
+            if len(bodies) != len(points) or any(not 0 <= b < len(lk.bodies) for b in bodies):
+                raise ValueError("one body of the solution per extra point")
             return cls(lk, tuple(data.get("candidate_joints", ())), bool(data.get("feasible", False)),
-                       {k: float(v) for k, v in data.get("objectives", {}).items()})
+                       {k: float(v) for k, v in data.get("objectives", {}).items()}, points, bodies)
         except (KeyError, TypeError, ValueError) as err:
             raise LinknetError(f"malformed solution ({err})", path) from None
 

@@ -364,7 +364,8 @@ class Recognition:
 
         def solution(s: Solution) -> Solution:
             lk = s.linkage
-            return replace(s, linkage=Linkage(working_to_input(lk.joints, sx, sy), lk.edges, lk.ground))
+            return replace(s, linkage=Linkage(working_to_input(lk.joints, sx, sy), lk.edges, lk.ground),
+                           extra_points=working_to_input(s.extra_points, sx, sy))
 
         result = replace(self.result, solutions=tuple(solution(s) for s in self.result.solutions),
                          runs=tuple(replace(r, solutions=tuple(solution(s) for s in r.solutions))

@@ -41,6 +41,29 @@ def test_animation_gif_and_csv(tmp_path):
         assert np.ptp(lengths) < 1e-4  # CSV is rounded to 1e-6 px
 
 
+def test_a_coupler_point_moves_with_its_body_and_traces_its_curve(tmp_path):
+    # a solution's extra point (a tracer) on the coupler 1-2: the animation moves it rigidly with
+    # the coupler, draws its path and writes it after the joints in the CSV
+    cands = Candidates(CRANK_ROCKER.joints, np.ones(4))
+    coupler = CRANK_ROCKER.bodies.index((1, 2))
+    solution = Solution(CRANK_ROCKER, feasible=True, extra_points=np.array([[380.0, 200.0]]),
+                        extra_point_bodies=(coupler,))
+    data = recognition_json(str(tmp_path / "m.png"), 800, 600, cands, [solution])
+    Image.new("RGB", (800, 600), "white").save(tmp_path / "m.png")
+    (tmp_path / "m.json").write_text(json.dumps(data))
+    anim = animate_file(tmp_path / "m.json", tmp_path / "m.gif")
+    rows = (tmp_path / "m.csv").read_text().splitlines()
+    assert rows[0].endswith(",x3,y3,xt0,yt0")
+    pos = np.array([[float(v) for v in r.split(",")] for r in rows[1:]])[:, 1:].reshape(len(rows) - 1, -1, 2)
+    tracer = pos[:, 4]
+    for j in (1, 2):  # a point of the rigid coupler keeps its distances to the coupler's pins
+        d = np.linalg.norm(tracer - pos[:, j], axis=1)
+        assert np.ptp(d) < 1e-4 and d[0] == pytest.approx(np.linalg.norm([380.0, 200.0] - CRANK_ROCKER.joints[j]),
+                                                          abs=1e-4)
+    assert np.ptp(tracer[:, 0]) > 20  # and it moves: a coupler curve
+    assert anim.motion.positions.shape[1] == 4
+
+
 def test_structure_is_reported_not_animated(tmp_path):
     truss = Linkage([[100, 400], [200, 250], [300, 400]], [(0, 1), (1, 2)], [0, 2])
     with pytest.raises(LinknetError, match="0 degrees of freedom"):

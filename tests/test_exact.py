@@ -6,7 +6,7 @@ from test_constraints import four_bar, stephenson_six_bar, watt_six_bar
 
 from bench.bench_optimize import noisy_candidates
 
-from linknet.candidates import Candidates
+from linknet.candidates import Candidates, Solution
 from linknet.config import OptimizerConfig
 from linknet.structure.exact import ExactSearch, Held, candidate_log_odds, exact_optimize
 from linknet.structure.optimize import candidate_edges, optimize
@@ -453,6 +453,15 @@ def test_a_coupler_point_drawn_like_a_pin_is_a_tracer_not_a_pivot():
     top = res.solutions[0]
     assert candidate_edges(top) == four_bar_edges and 4 not in top.candidate_joints
     assert sorted(top.candidate_joints[g] for g in top.linkage.ground) == [0, 3]
+    # the answer holds it as an extra point of the coupler's body, in the JSON too
+    assert top.extra_points.tolist() == [[5.0, 60.0]]
+    coupler = top.linkage.bodies[top.extra_point_bodies[0]]
+    assert {top.candidate_joints[v] for v in coupler} == {1, 2}
+    data = top.to_json(1)
+    assert data["extra_points"] == [[5.0, 60.0]] and data["extra_point_bodies"] == list(top.extra_point_bodies)
+    back = Solution.from_json(data)
+    assert back.extra_points.tolist() == [[5.0, 60.0]] and back.extra_point_bodies == top.extra_point_bodies
+    assert "extra_points" not in plain.solutions[0].to_json(1)
     # it scores the point's evidence less the prior's 3 nats
     assert res.extra["log_posterior"][0] == pytest.approx(
         sum(np.log(p / (1 - p)) for p in jp) + sum(np.log(p / (1 - p)) for p in ep) - 3 * 1.5 - 3.0)

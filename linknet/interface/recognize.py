@@ -82,8 +82,10 @@ def with_optimizer(model, overrides: dict | None):
     return dataclasses.replace(model, config=config)
 
 
-def overlay(rgb: np.ndarray, cands: Candidates, linkage: Linkage, max_side: int = MAX_OVERLAY_SIDE) -> np.ndarray:
-    """The overlay PNG: candidates (left) and the top solution (right) drawn over the image.
+def overlay(rgb: np.ndarray, cands: Candidates, linkage: Linkage, max_side: int = MAX_OVERLAY_SIDE,
+            extra_points=None) -> np.ndarray:
+    """The overlay PNG: candidates (left) and the top solution (right, with its tracers'
+    ``extra_points`` as squares) drawn over the image.
 
     Inputs larger than ``max_side`` are drawn scaled down (the picture only; the JSON keeps input
     pixels).
@@ -96,7 +98,8 @@ def overlay(rgb: np.ndarray, cands: Candidates, linkage: Linkage, max_side: int 
                                                      Image.Resampling.LANCZOS))
         cands = cands.scaled(s, s)
         linkage = Linkage(linkage.joints * s, linkage.edges, linkage.ground)
-    return side_by_side(draw_candidates(rgb, cands), draw_linkage(rgb, linkage))
+        extra_points = None if extra_points is None else np.asarray(extra_points, np.float64) * s
+    return side_by_side(draw_candidates(rgb, cands), draw_linkage(rgb, linkage, extra_points))
 
 
 @dataclass(frozen=True, eq=False)
@@ -171,7 +174,8 @@ def recognize_file(model, path: str | os.PathLike, out_dir: str | os.PathLike, s
     t0 = time.perf_counter()
     prep, cands, solutions, data = _recognition(model, path, seed, max_solutions)
     json_path = atomic_write_bytes(out_dir / f"{name}.json", json_bytes(data))
-    png_path = atomic_write_bytes(out_dir / f"{name}.png", png_bytes(overlay(prep.rgb, cands, solutions[0].linkage)))
+    png_path = atomic_write_bytes(out_dir / f"{name}.png", png_bytes(overlay(prep.rgb, cands, solutions[0].linkage,
+                                                                           extra_points=solutions[0].extra_points)))
     return RecognizedImage(json_path, png_path, data, prep, cands, solutions, time.perf_counter() - t0)
 
 
@@ -253,13 +257,16 @@ def recognition_outputs(shared, item) -> ImageOutputs | LinknetError:
     try:
         prep, cands, solutions, rec = _recognition(model, path, settings.seed, settings.max_solutions, data)
         top = solutions[0].linkage
-        files = {".json": json_bytes(rec), ".png": png_bytes(overlay(prep.rgb, cands, top))}
+        files = {".json": json_bytes(rec),
+                 ".png": png_bytes(overlay(prep.rgb, cands, top, extra_points=solutions[0].extra_points))}
         summary = (f"{top.num_joints} joints, {len(top.bodies)} bodies, ground {list(top.ground)}, "
                    f"{len(solutions)} solutions")
         note = None
         if settings.animate:
             try:
-                files[".gif"], files[".csv"], motion = animation_files(top, prep.rgb, settings.crank, source=path)
+                files[".gif"], files[".csv"], motion = animation_files(
+                    top, prep.rgb, settings.crank, source=path, extra_points=solutions[0].extra_points,
+                    extra_point_bodies=solutions[0].extra_point_bodies)
                 summary += f"; {describe_motion(motion)}"
             except LinknetError as e:
                 note = f"{e} (not animated)"

@@ -85,9 +85,26 @@ def motion_frames(motion: Motion, max_frames: int = 72) -> np.ndarray:
     return np.concatenate([idx, idx[::-1][1:-1]])
 
 
+def tracer_positions(linkage: Linkage, motion: Motion, extra_points, extra_point_bodies) -> np.ndarray:
+    """Where each extra point (a tracer of :class:`~linknet.candidates.Solution`, on body
+    ``extra_point_bodies[t]`` of ``linkage``) is in every pose of ``motion``: ``(poses, T, 2)``.
+    A body is rigid, so a point keeps its coordinates in the frame of two of its joints."""
+    points = np.asarray(extra_points, np.float64).reshape(-1, 2)
+    out = np.zeros((len(motion.positions), len(points), 2))
+    for t, (xy, b) in enumerate(zip(points, extra_point_bodies)):
+        i, j = linkage.bodies[b][:2]
+        u, d = linkage.joints[j] - linkage.joints[i], xy - linkage.joints[i]
+        a, c = (u @ d) / (u @ u), (u[0] * d[1] - u[1] * d[0]) / (u @ u)  # d = a u + c u_perp
+        start, along = motion.positions[:, i], motion.positions[:, j] - motion.positions[:, i]
+        out[:, t] = start + a * along + c * np.stack([-along[:, 1], along[:, 0]], 1)
+    return out
+
+
 def render_frames(background: np.ndarray, linkage: Linkage, motion: Motion, max_side: int = 640,
-                  max_frames: int = 72) -> list[Image.Image]:
-    """Frames of the mechanism moving over ``background``, with every moving joint's path traced.
+                  max_frames: int = 72, tracers: np.ndarray | None = None) -> list[Image.Image]:
+    """Frames of the mechanism moving over ``background``, with every moving joint's path traced
+    (and each tracer's, ``tracers`` ``(poses, T, 2)`` from :func:`tracer_positions`, its
+    coupler curve).
 
     Args:
         background: ``(H, W, 3)`` uint8, the image the linkage's coordinates refer to.
@@ -104,13 +121,15 @@ def render_frames(background: np.ndarray, linkage: Linkage, motion: Motion, max_
     # the traced paths (coupler curves) are the same on every frame: draw them once
     paths = Image.new("RGBA", size, (0, 0, 0, 0))
     draw = ImageDraw.Draw(paths)
-    for j in (j for j in range(linkage.num_joints) if j not in ground):
-        pts = [tuple(p) for p in motion.positions[:, j] * s]
+    tracers = np.zeros((len(motion.positions), 0, 2)) if tracers is None else np.asarray(tracers)
+    traced = [motion.positions[:, j] for j in range(linkage.num_joints) if j not in ground]
+    for path in traced + [tracers[:, t] for t in range(tracers.shape[1])]:
+        pts = [tuple(p) for p in path * s]
         draw.line(pts + (pts[:1] if motion.full_rotation else []), fill=PATH_COLOUR + (255,), width=1)
     frames, palette = [], None
     for k in motion_frames(motion, max_frames):
         pose = Linkage(motion.positions[k] * s, linkage.edges, linkage.ground)
-        frame = Image.fromarray(draw_linkage(bg, pose, label_joints=False)).convert("RGBA")
+        frame = Image.fromarray(draw_linkage(bg, pose, tracers[k] * s, label_joints=False)).convert("RGBA")
         frame = Image.alpha_composite(frame, paths).convert("RGB")
         # every frame shows the same colours: one adaptive palette (slow to find) serves them all
         palette = palette or frame.quantize(colors=128)
@@ -123,14 +142,18 @@ def write_paths_csv(path: str | os.PathLike, motion: Motion) -> Path:
     return atomic_write_bytes(path, paths_csv(motion))
 
 
-def paths_csv(motion: Motion) -> bytes:
-    """The CSV of :func:`write_paths_csv`, as bytes."""
+def paths_csv(motion: Motion, tracers: np.ndarray | None = None) -> bytes:
+    """The CSV of :func:`write_paths_csv`, as bytes; with ``tracers`` ``(poses, T, 2)``, their
+    x and y after the joints' (columns ``xt0, yt0, ...``)."""
     buf = io.StringIO()
     out = csv.writer(buf, lineterminator="\n")
     n = motion.positions.shape[1]
-    out.writerow(["crank_angle_deg"] + [f"{a}{j}" for j in range(n) for a in ("x", "y")])
-    for angle, pose in zip(motion.angles, motion.positions):
-        out.writerow([f"{np.degrees(angle):.6f}"] + [f"{v:.6f}" for v in pose.reshape(-1)])
+    tracers = np.zeros((len(motion.positions), 0, 2)) if tracers is None else np.asarray(tracers)
+    out.writerow(["crank_angle_deg"] + [f"{a}{j}" for j in range(n) for a in ("x", "y")]
+                 + [f"{a}t{t}" for t in range(tracers.shape[1]) for a in ("x", "y")])
+    for angle, pose, points in zip(motion.angles, motion.positions, tracers):
+        out.writerow([f"{np.degrees(angle):.6f}"] + [f"{v:.6f}" for v in np.concatenate([pose.reshape(-1),
+                                                                                       points.reshape(-1)])])
     return buf.getvalue().encode()
 
 
@@ -149,23 +172,28 @@ class Animation:
 
 def animation_files(linkage: Linkage, background: np.ndarray, crank: tuple[int, int] | None = None,
                     steps: int = 360, source=None, duration_ms: int = 50,
-                    max_frames: int = 72) -> tuple[bytes, bytes, Motion]:
+                    max_frames: int = 72, extra_points=None, extra_point_bodies=()) -> tuple[bytes, bytes, Motion]:
     """What :func:`animate_linkage` writes, as ``(GIF bytes, CSV bytes, motion)``; nothing is
-    written (a batch's workers hand the bytes to the client that writes them)."""
+    written (a batch's workers hand the bytes to the client that writes them). ``extra_points``
+    on ``extra_point_bodies``: a solution's tracers, moved with their bodies and traced."""
     crank = check_crank(linkage, crank, source)
     motion = simulate(linkage, crank=crank, steps=steps)
     motion.require_moving(source)
-    frames = render_frames(background, linkage, motion, max_frames=max_frames)
+    tracers = tracer_positions(linkage, motion, np.zeros((0, 2)) if extra_points is None else extra_points,
+                               extra_point_bodies)
+    frames = render_frames(background, linkage, motion, max_frames=max_frames, tracers=tracers)
     buf = io.BytesIO()
     frames[0].save(buf, format="GIF", save_all=True, append_images=frames[1:], duration=duration_ms, loop=0,
                    disposal=2)
-    return buf.getvalue(), paths_csv(motion), motion
+    return buf.getvalue(), paths_csv(motion, tracers), motion
 
 
 def animate_linkage(linkage: Linkage, background: np.ndarray, gif_path: str | os.PathLike,
                     crank: tuple[int, int] | None = None, steps: int = 360, source=None,
-                    duration_ms: int = 50, max_frames: int = 72) -> Animation:
-    """Simulate ``linkage`` and write ``gif_path`` and the CSV of joint paths beside it.
+                    duration_ms: int = 50, max_frames: int = 72, extra_points=None,
+                    extra_point_bodies=()) -> Animation:
+    """Simulate ``linkage`` and write ``gif_path`` and the CSV of joint paths beside it
+    (``extra_points`` on ``extra_point_bodies``: tracers, as :func:`animation_files` takes them).
 
     Args:
         linkage: joints in ``background`` pixels, edges, ground pivots.
@@ -184,7 +212,8 @@ def animate_linkage(linkage: Linkage, background: np.ndarray, gif_path: str | os
     """
     gif_path = Path(gif_path)
     check_outputs([(gif_path, source), (gif_path.with_suffix(".csv"), source)], [source] if source else [])
-    gif, csv_bytes, motion = animation_files(linkage, background, crank, steps, source, duration_ms, max_frames)
+    gif, csv_bytes, motion = animation_files(linkage, background, crank, steps, source, duration_ms, max_frames,
+                                             extra_points, extra_point_bodies)
     csv_path = atomic_write_bytes(gif_path.with_suffix(".csv"), csv_bytes)
     atomic_write_bytes(gif_path, gif)
     return Animation(gif_path, csv_path, motion)
@@ -237,7 +266,8 @@ def animate_file(json_path: str | os.PathLike, gif_path: str | os.PathLike, cran
     check_outputs([(gif_path, json_path), (gif_path.with_suffix(".csv"), json_path)], [json_path, *backgrounds])
     if not 1 <= rank <= len(solutions):
         raise LinknetError(f"has {len(solutions)} solutions, no rank {rank}", json_path)
-    linkage = solutions[rank - 1].linkage
+    solution = solutions[rank - 1]
+    linkage = solution.linkage
     crank = parse_crank(crank, json_path) if isinstance(crank, str) or crank is None else tuple(crank)
     try:
         width, height = int(data["width"]), int(data["height"])
@@ -246,4 +276,5 @@ def animate_file(json_path: str | os.PathLike, gif_path: str | os.PathLike, cran
     if width < 1 or height < 1:
         raise LinknetError(f"malformed recognition file (size {width} x {height})", json_path)
     return animate_linkage(linkage, _background(data, json_path, image), gif_path, crank=crank,
-                           steps=steps, source=json_path, max_frames=max_frames)
+                           steps=steps, source=json_path, max_frames=max_frames,
+                           extra_points=solution.extra_points, extra_point_bodies=solution.extra_point_bodies)

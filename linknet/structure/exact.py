@@ -135,7 +135,8 @@ class Hypothesis:
 
     ``edge_present`` ``(M,)`` bool; ``bodies`` the chosen bodies (joint tuples, the frame
     included); ``frame`` the frame body or None; ``ground`` the pivots; ``log_posterior`` its
-    score in nats (up to the constant shared by every hypothesis of the image).
+    score in nats (up to the constant shared by every hypothesis of the image); ``tracers`` its
+    tracers, ``(candidate joint, the joints of its plate without it)`` each.
     """
 
     edge_present: np.ndarray
@@ -143,6 +144,7 @@ class Hypothesis:
     frame: tuple[int, ...] | None
     ground: tuple[int, ...]
     log_posterior: float
+    tracers: tuple[tuple[int, tuple[int, ...]], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -560,7 +562,10 @@ class ExactSearch:
         """The leaf's hypothesis with the free ends ``tracers`` as tracers (their edges and the
         prior's nats taken out, Grübler's count unchanged: each leaves a plate of two or more
         joints) and every other free end a ground pivot."""
+        plates = ()
         if tracers:
+            plates = tuple((t, tuple(v for v in next(b for b in bodies if t in b) if v not in tracers))
+                           for t in sorted(tracers))
             bodies = [tuple(v for v in body if v not in tracers) for body in bodies]
             if any(len(body) < 2 for body in bodies):
                 return
@@ -587,6 +592,7 @@ class ExactSearch:
         hyp = self._valid(used, score, bodies, frame, joints, forced, g)
         if hyp is None or hyp.log_posterior <= self._kth:  # its pivots' evidence brought it below
             return
+        hyp = replace(hyp, tracers=plates) if plates else hyp
         if (old is None or hyp.log_posterior > old.log_posterior + TIE
                                 or (hyp.log_posterior >= old.log_posterior - TIE and self._lower(hyp) > self._lower(old))):
             # one answer per edge set: the most probable; of equals (the same loop with another
@@ -762,7 +768,9 @@ def _near_search(candidates: Candidates, config, held: Held, near) -> list[tuple
     for hyp in search.solve(config.k_best):
         edges = {(keep[i], keep[j]) for i, j in (sub.edges[e] for e in np.flatnonzero(hyp.edge_present))}
         present = np.array([tuple(e) in edges for e in candidates.edges.tolist()], bool)
-        out.append((hyp.log_posterior, edge_solution(problem, present, tuple(keep[g] for g in hyp.ground), True)))
+        tracers = tuple((keep[t], tuple(keep[v] for v in rest)) for t, rest in hyp.tracers)
+        solution = edge_solution(problem, present, tuple(keep[g] for g in hyp.ground), True)
+        out.append((hyp.log_posterior, with_tracers(solution, tracers, candidates.joints)))
     return out
 
 
@@ -800,8 +808,22 @@ def evidence_solution(problem: StructureProblem, edge_odds: np.ndarray, held: He
 
 
 def hypothesis_solution(problem: StructureProblem, hyp: Hypothesis) -> Solution:
-    """A :class:`Solution` of a hypothesis, with the paper's five objectives of its edges."""
-    return edge_solution(problem, hyp.edge_present, hyp.ground, feasible=True)
+    """A :class:`Solution` of a hypothesis, with the paper's five objectives of its edges and
+    its tracers as extra points on their bodies."""
+    return with_tracers(edge_solution(problem, hyp.edge_present, hyp.ground, feasible=True), hyp.tracers,
+                        problem.candidates.joints)
+
+
+def with_tracers(solution: Solution, tracers, xy: np.ndarray) -> Solution:
+    """``solution`` with the ``tracers`` ``[(candidate joint, its plate's other joints)]`` (at the
+    candidates' positions ``xy``) as extra points on the bodies that hold their plates."""
+    if not tracers:
+        return solution
+    index = {c: k for k, c in enumerate(solution.candidate_joints)}
+    bodies = [set(b) for b in solution.linkage.bodies]
+    on = tuple(next(k for k, b in enumerate(bodies) if {index[v] for v in rest} <= b) for _, rest in tracers)
+    return replace(solution, extra_points=np.asarray([xy[t] for t, _ in tracers], np.float64).reshape(-1, 2),
+                   extra_point_bodies=on)
 
 
 def edge_solution(problem: StructureProblem, present: np.ndarray, ground, feasible: bool) -> Solution:
