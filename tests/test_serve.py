@@ -166,6 +166,17 @@ def test_motion_and_exports(client, tmp_path):
     # with a label beside it the page knows the minimum too
     u = upload(client, ("sketch.json", out["json"]), ("truth.json", (EXAMPLES / "labels" / "sketch.json").read_bytes()))
     assert u["min_steps"] == 0 and u["correct"]
+    # an answer's tracer (a coupler point on its first body) goes into the label, the CSV, the JSON
+    top = data["solutions"][0]
+    a, b = top["bodies"][0][:2]
+    point = (np.asarray(top["joints"][a]) + np.asarray(top["joints"][b])) / 2 + [0.0, 12.0]
+    top.update(extra_points=[point.round(2).tolist()], extra_point_bodies=[0])
+    t = upload(client, ("traced.json", json.dumps(data).encode()))
+    exported = {kind: client.get(f"/api/sessions/{t['id']}/export/{kind}").content for kind in ("json", "csv", "label")}
+    assert json.loads(exported["json"])["solutions"][0]["extra_points"] == [point.round(2).tolist()]
+    assert exported["csv"].splitlines()[0].endswith(b",xt0,yt0")
+    (tmp_path / "t.json").write_bytes(exported["label"])
+    assert read_label(tmp_path / "t.json").extra_points.round(2).tolist() == [point.round(2).tolist()]
 
 
 def test_bad_inputs_are_one_line_4xx_and_lose_nothing(client, monkeypatch):

@@ -494,6 +494,7 @@ class Session:
 
         with self.lock:
             lk = self.linkage(rank)
+            answer = Solution.from_json(self.state["solutions"][int(rank) - 1])  # with its tracers
             name = self.state["name"] or "linkage"
             out = self.folder / "export"
             crank_pair = parse_crank(crank, "crank") if isinstance(crank, str) else crank
@@ -507,7 +508,7 @@ class Session:
                 return atomic_write_json(out / f"{name}.json", data)
             if kind == "label":
                 image = f"images/{self._image_name()}"
-                label = Label(image, self.state["width"], self.state["height"], lk,
+                label = Label(image, self.state["width"], self.state["height"], lk, extra_points=answer.extra_points,
                               extra={"source": "linknet serve: a user's corrected answer",
                                      "corrections": len(self.state["steps"])})
                 return write_label(out / "labels" / f"{name}.json", label)
@@ -520,9 +521,11 @@ class Session:
                 from linknet.interface.recognize import overlay
 
                 cands, _, _ = self.candidates()
-                return save_image(out / f"{name}.png", overlay(self.background(), cands, lk))
+                return save_image(out / f"{name}.png", overlay(self.background(), cands, lk,
+                                                               extra_points=answer.extra_points))
             if kind in ("gif", "csv"):
-                anim = animate_linkage(lk, self.background(), out / f"{name}.gif", crank=crank_pair)
+                anim = animate_linkage(lk, self.background(), out / f"{name}.gif", crank=crank_pair,
+                                       extra_points=answer.extra_points, extra_point_bodies=answer.extra_point_bodies)
                 return anim.gif_path if kind == "gif" else anim.csv_path
             raise LinknetError(f"unknown export {kind!r} (json, png, gif, csv, py, label)")
 
