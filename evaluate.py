@@ -5,9 +5,11 @@
     python evaluate.py --held-out textbook|sketch [--checkpoint CKPT | --style textbook|sketch]
 
 ``--split``: for each of the split's three test subsets, detectors are trained on the other
-subsets only, and every test image is scored for joint AP (SVM, CSVM, SVM+FG, CSVM+FG), body AP
-(SVM4, SVM2, |d_g|, |t_g| with SVM+FG and CSVM+FG joints) and, per requested condition of
-Table 5, the optimization metrics (solvable, solved, top-1/top-5, user effort ratio).
+subsets only, and every test image is scored for joint AP (SVM, CSVM, SVM+FG, CSVM+FG; where the
+config's ``learned`` is enabled, also NET+FG and FUSED+FG: the pin network, trained once on the
+randomized family, alone and fused with the CSVM), body AP (SVM4, SVM2, |d_g|, |t_g|, SVM6, SVM7
+with each foreground-filtered joint method) and, per requested condition of Table 5 (and ours,
+9-14), the optimization metrics (solvable, solved, top-1/top-5, user effort ratio).
 ``--data``: no training; the given (or shipped) model on every image of a SPEC dataset.
 ``--held-out``: the same on the split's three held-out subsets (what ``--split`` tests on; the
 shipped models are trained on the other subsets only). ``--set optimizer.KEY=VALUE`` (repeatable)
@@ -33,10 +35,10 @@ from linknet.data.labels import load_dataset
 from linknet.errors import LinknetError
 from linknet.evaluation.metrics import scoring_truth
 from linknet.evaluation.protocol import (
-    BODY_JOINT_LABELS,
     BODY_LABELS,
     CONDITIONS,
     JOINT_LABELS,
+    LEARNED_JOINT_LABELS,
     check_cache_key,
     evaluate_dataset,
     evaluate_split,
@@ -118,10 +120,11 @@ def split_main(args, executor=None) -> tuple[Path, Path]:
     config = _with_eval(config, args, split=args.split)
     out = Path(args.out or f"runs/eval-{args.split}")
     conditions = parse_conditions(args.conditions) if args.conditions else parse_conditions(config.evaluate.conditions)
+    joints = JOINT_LABELS + (LEARNED_JOINT_LABELS if config.learned.enabled else ())
     print(f"evaluate: {args.split} split, conditions {', '.join(map(str, conditions))} of Table 5 "
-          f"(9-12: ours) ({'; '.join(CONDITIONS[c].name for c in conditions)}), joint AP of "
-          f"{len(JOINT_LABELS)} methods, body AP of {len(BODY_JOINT_LABELS) * len(BODY_LABELS)} combinations, "
-          f"{config.optimizer.runs} NSGA-II runs per image (11, 12: the exact search), "
+          f"(9-14: ours) ({'; '.join(CONDITIONS[c].name for c in conditions)}), joint AP of "
+          f"{len(joints)} methods, body AP of {sum(j.endswith('+FG') for j in joints) * len(BODY_LABELS)} combinations, "
+          f"{config.optimizer.runs} NSGA-II runs per image (11-14: the exact search), "
           f"{'all' if not config.evaluate.max_images else f'the first {config.evaluate.max_images}'} "
           f"images of each test subset, detectors trained on "
           f"{config.evaluate.train_images or 'all'} images of the other subsets "

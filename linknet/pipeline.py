@@ -65,7 +65,13 @@ from linknet.vision.joints import (
     train_joint_detector,
     window_pooling,
 )
-from linknet.vision.learned import FusedJointDetector, fit_fusion, train_learned_detector
+from linknet.vision.learned import (
+    LEARNED_VARIANTS,
+    FusedJointDetector,
+    LearnedJointDetector,
+    fit_fusion,
+    train_learned_detector,
+)
 from linknet.vision.prepare import (  # noqa: F401  (the pipeline's first stage, re-exported)
     MIN_INPUT_SIDE,
     MIN_WORKING_SIDE,
@@ -164,11 +170,12 @@ class Stages:
 
 
 def joint_variant(label: str) -> JointVariant:
-    """The joint method of Table 1 called ``label`` (``"CSVM+FG"``)."""
-    for v in joint_variants():
+    """The joint method of Table 1 called ``label`` (``"CSVM+FG"``), or a learned one (``"FUSED+FG"``)."""
+    known = joint_variants() + LEARNED_VARIANTS
+    for v in known:
         if v.label == label:
             return v
-    raise LinknetError(f"unknown joint method {label!r} (known: {', '.join(v.label for v in joint_variants())})")
+    raise LinknetError(f"unknown joint method {label!r} (known: {', '.join(v.label for v in known)})")
 
 
 def build_stages(config: Config, joint_detector: JointDetector, body_detector: BodyDetector | None = None,
@@ -531,17 +538,23 @@ def randomized_training_set(config: Config, progress: bool = False, count: int |
     return at_working_scale(samples[:count] if count is not None else samples)
 
 
-def train_fused_joints(joints: JointDetector, images: list[np.ndarray], labels: list, config: Config,
-                       progress: bool = False, log=None) -> FusedJointDetector:
-    """The learned pin detector of ``config.learned`` (trained on the randomized family) fused
-    with the HOG detector ``joints``: the fusion's logistic fitted on the training images'
-    merged candidates, as the recognizer's stages see them (foreground filter included)."""
+def train_pin_network(config: Config, progress: bool = False, log=None) -> LearnedJointDetector:
+    """The learned pin detector of ``config.learned``, trained on the randomized family only (so
+    one network serves every held-out subset of the split protocol as it serves the shipped
+    models), its suppression radius the HOG detector's."""
     c = config.learned
-    net_images, net_labels = randomized_training_set(config, progress)
-    net = train_learned_detector(net_images, net_labels, epochs=c.epochs, crop=c.crop, width=c.width,
-                                 seed=c.seed, progress=progress, log=log)
-    del net_images
-    net.nms_radius = joints.nms_radius
+    images, labels = randomized_training_set(config, progress)
+    net = train_learned_detector(images, labels, epochs=c.epochs, crop=c.crop, width=c.width, seed=c.seed,
+                                 progress=progress, log=log)
+    net.nms_radius = config.joints.nms_radius
+    return net
+
+
+def fuse_joints(joints: JointDetector, net: LearnedJointDetector, images: list[np.ndarray], labels: list,
+                config: Config, progress: bool = False) -> FusedJointDetector:
+    """``net`` fused with the HOG detector ``joints``: the fusion's logistic fitted on the
+    training images' merged candidates, as the recognizer's stages see them (foreground filter
+    included)."""
     stages = build_stages(config, joints)
 
     def parts(fused, grey):
@@ -549,9 +562,18 @@ def train_fused_joints(joints: JointDetector, images: list[np.ndarray], labels: 
         return fused.parts(grey, mask, stages.use_context, stages.proposal_threshold)
 
     weights, stats = fit_fusion(joints, net, images, labels, parts, config.evaluate.match_radius, progress)
-    fused = FusedJointDetector(joints, net, weights, c.floor)
+    fused = FusedJointDetector(joints, net, weights, config.learned.floor)
     fused.training = {**stats, "net": dict(net.training)}
     return fused
+
+
+def train_fused_joints(joints: JointDetector, images: list[np.ndarray], labels: list, config: Config,
+                       progress: bool = False, log=None) -> FusedJointDetector:
+    """The learned pin detector of ``config.learned`` (:func:`train_pin_network`) fused with the
+    HOG detector ``joints`` (:func:`fuse_joints`)."""
+    net = train_pin_network(config, progress, log)
+    net.nms_radius = joints.nms_radius
+    return fuse_joints(joints, net, images, labels, config, progress)
 
 
 def train_verifier(joints, images: list[np.ndarray], labels: list, detections: list, fold: np.ndarray,
@@ -610,12 +632,28 @@ class SubsetDetectors:
     """The detectors of one held-out test subset (section 6.2): a CSVM joint detector (its root
     classifier is the plain SVM) and a body detector per (joint method, body method) label pair,
     ``{("SVM+FG", "SVM4"): BodyDetector, ...}``, with the calibration of each pair (or None),
-    and the ground detector (None where none was trained)."""
+    the ground detector (None where none was trained) and, where the config's ``learned`` is
+    enabled, the pin network fused with the CSVM (the learned methods ``NET+FG``, ``FUSED+FG``)."""
 
     joints: JointDetector
     bodies: dict
     calibrations: dict = field(default_factory=dict)
     ground: GroundDetector | None = None
+    learned: FusedJointDetector | None = None
+
+    @property
+    def joint_labels(self) -> tuple[str, ...]:
+        """The joint methods these detectors give: Table 1's, then the learned ones where trained."""
+        return tuple(v.label for v in joint_variants() + (LEARNED_VARIANTS if self.learned else ()))
+
+    def joint_detector(self, joint_method: str):
+        """The detector of joint method ``joint_method`` (a label)."""
+        if joint_method == "FUSED+FG" or joint_method == "NET+FG":
+            if self.learned is None:
+                raise LinknetError(f"joint method {joint_method} needs the pin network: these detectors were "
+                                   "trained without it (learned.enabled: false)")
+            return self.learned if joint_method == "FUSED+FG" else self.learned.net
+        return self.joints
 
     def stages(self, config: Config, joint_method: str, body_method: str | None = None,
                constraints: str | None = None, feature_cache: dict | None = None,
@@ -623,28 +661,31 @@ class SubsetDetectors:
         """The stages of joint method ``joint_method`` and body method ``body_method`` (labels)."""
         body = self.bodies.get((joint_method, body_method)) if body_method else None
         calibration = self.calibrations.get((joint_method, body_method)) if body_method else None
-        return build_stages(config, self.joints, body, joint_variant(joint_method), constraints, feature_cache,
-                            calibration, engine, self.ground)
+        return build_stages(config, self.joint_detector(joint_method), body, joint_variant(joint_method),
+                            constraints, feature_cache, calibration, engine, self.ground)
 
     def to_state(self) -> dict:
         return {"joints": self.joints.to_state(),
                 "bodies": {f"{jm}|{bm}": b.to_state() for (jm, bm), b in self.bodies.items()},
                 "calibrations": {f"{jm}|{bm}": c.to_state() for (jm, bm), c in self.calibrations.items()
                                  if c is not None},
-                "ground": None if self.ground is None else self.ground.to_state()}
+                "ground": None if self.ground is None else self.ground.to_state(),
+                "learned": None if self.learned is None else self.learned.to_state()}
 
     @classmethod
     def from_state(cls, state: dict) -> "SubsetDetectors":
-        return cls(JointDetector.from_state(state["joints"]),
+        joints = JointDetector.from_state(state["joints"])
+        return cls(joints,
                    {tuple(k.split("|", 1)): BodyDetector.from_state(v) for k, v in state["bodies"].items()},
                    {tuple(k.split("|", 1)): Calibration.from_state(v)
                     for k, v in state["calibrations"].items()},
-                   GroundDetector.from_state(state["ground"]) if state.get("ground") else None)
+                   GroundDetector.from_state(state["ground"]) if state.get("ground") else None,
+                   FusedJointDetector.from_state(joints, state["learned"]) if state.get("learned") else None)
 
 
 @window_pooling()
 def train_subset_detectors(images: list[np.ndarray], labels: list, config: Config, seed: int,
-                           progress: bool = False) -> SubsetDetectors:
+                           progress: bool = False, net: LearnedJointDetector | None = None) -> SubsetDetectors:
     """Every detector the split protocol compares, trained on one subset's training images.
 
     One CSVM joint detector serves all four joint methods of Table 1 (root only = SVM; with or
@@ -652,11 +693,15 @@ def train_subset_detectors(images: list[np.ndarray], labels: list, config: Confi
     detectors are trained once (as :func:`train` trains them, :func:`fold_config`) and their
     out-of-fold detections of each foreground-filtered joint method are shared by every body
     method of :data:`~linknet.vision.bodies.BODY_METHODS`. The ground detector is fitted on the
-    out-of-fold detections of the config's joint method (as :func:`train` fits it).
+    out-of-fold detections of the config's joint method (as :func:`train` fits it). With the pin
+    network ``net`` (trained on the randomized family, :func:`train_pin_network`), the learned
+    methods too: the network alone and fused with the CSVM (the fusion fitted on these images,
+    each fold's CSVM fused with the same weights, as :func:`train` does).
     """
     context = next(name for name, m in JOINT_METHODS.items() if m.use_context)
     cfg = replace(config, joints=replace(config.joints, method=context))
     joints = train_joints(images, labels, cfg, seed=seed)
+    fused = None if net is None else fuse_joints(joints, net, images, labels, cfg, progress)
     folds = fold_config(cfg)
     fold_detectors: dict = {}
 
@@ -666,11 +711,16 @@ def train_subset_detectors(images: list[np.ndarray], labels: list, config: Confi
             fold_detectors[key] = train_joints(ims, lbs, folds, seed=seed)
         return fold_detectors[key]
 
+    def fold_detector(det, variant):  # a fold's CSVM as the variant detects with it
+        if variant.label == "FUSED+FG":
+            return FusedJointDetector(det, fused.net, fused.weights, fused.floor)
+        return fused.net if variant.label == "NET+FG" else det
+
     bodies, calibrations = {}, {}
     features: dict = {}
     ground = None
-    for variant in (v for v in joint_variants() if v.foreground):
-        detect = lambda det, grey, v=variant: build_stages(cfg, det, variant=v).detect(grey)  # noqa: E731
+    for variant in (v for v in joint_variants() + (LEARNED_VARIANTS if fused else ()) if v.foreground):
+        detect = lambda det, grey, v=variant: build_stages(cfg, fold_detector(det, v), variant=v).detect(grey)  # noqa: E731
         detections, fold = stacked_joint_detections(images, labels, memo_train, detect, config.bodies.folds,
                                                     seed, progress)
         for name, method in ((n, m) for n, m in BODY_METHODS.items() if not m.learned):
@@ -679,9 +729,9 @@ def train_subset_detectors(images: list[np.ndarray], labels: list, config: Confi
             bodies[key] = train_body_detector(images, labels, detections=detections, seed=seed, cache=features,
                                               fold=fold, **options)
             calibrations[key] = bodies[key].training.get("calibration")
-        if variant.use_context == JOINT_METHODS[config.joints.method].use_context:
+        if variant in joint_variants() and variant.use_context == JOINT_METHODS[config.joints.method].use_context:
             ground = train_ground_detector(images, labels, detections, fold)
-    return SubsetDetectors(joints, bodies, calibrations, ground)
+    return SubsetDetectors(joints, bodies, calibrations, ground, fused)
 
 
 # --------------------------------------------------------------------------- checkpoints

@@ -106,7 +106,7 @@ def _load(path):
 def test_parse_conditions():
     assert parse_conditions("5") == (5,)
     assert parse_conditions("1, 5") == (1, 5)
-    assert parse_conditions("all") == tuple(range(1, 13))
+    assert parse_conditions("all") == tuple(range(1, 15))
     assert CONDITIONS[5].name == "SVM+FG / SVM4 / GRAPH-THEORETIC"
     assert CONDITIONS[9].name == "CSVM+FG / SVM6 / GRAPH-THEORETIC"
     assert CONDITIONS[10].name == "CSVM+FG / SVM7 / GRAPH-THEORETIC"
@@ -115,7 +115,8 @@ def test_parse_conditions():
     exact = config_from_dict({"optimizer": {"engine": "exact"}})
     assert CONDITIONS[5].engine_for(exact) == "fast" and CONDITIONS[11].engine_for(exact) == "exact"
     assert CONDITIONS[5].engine_for(config_from_dict({"optimizer": {"engine": "pymoo"}})) == "pymoo"
-    for bad in ("13", "0", "x", ""):
+    assert CONDITIONS[14].name == "NET+FG / SVM7 / GRAPH-THEORETIC / EXACT"
+    for bad in ("15", "0", "x", ""):
         with pytest.raises(LinknetError):
             parse_conditions(bad)
 
@@ -299,7 +300,7 @@ def test_evaluate_script_arguments():
 
     config = script._with_eval(Config(), args, split="sketch")
     assert config.data.split == "sketch" and config.evaluate.train_images == 0
-    assert parse_conditions(args.conditions) == tuple(range(1, 13))
+    assert parse_conditions(args.conditions) == tuple(range(1, 15))
     args = script.parse_args(["--data", "d", "--out", "o", "--ground-ground-edges", "optional"])
     assert script._with_eval(Config(), args).evaluate.ground_ground_edges == "optional"
     assert script.parse_args(["--data", "d", "--engine", "exact"]).engine == "exact"
@@ -372,3 +373,110 @@ def test_evaluate_script_changes_search_settings_with_set(tmp_path):
     for bad, message in (("optimizer.nonesuch=1", "nonesuch"), ("joints.method=svm", "only the optimizer")):
         with pytest.raises(LinknetError, match=message):
             script.main(["--data", str(data), "--out", str(tmp_path / "bad"), "--no-progress", "--set", bad])
+
+
+# --------------------------------------------------------------------------- learned methods of the split protocol
+
+
+@pytest.fixture(scope="module")
+def split_detectors(tmp_path_factory):
+    """A subset's detectors trained in seconds on four generated figures, with an untrained pin
+    network (the learned methods' wiring), and a fifth figure to test on."""
+    from linknet.config import load_config
+    from linknet.data.datasets import generate_split
+    from linknet.fileio import load_grey
+    from linknet.pipeline import train_subset_detectors
+    from linknet.vision.learned import LearnedJointDetector, PinNet
+
+    torch = pytest.importorskip("torch")
+    torch.manual_seed(0)
+    folder = tmp_path_factory.mktemp("split")
+    samples = load_dataset(generate_split("textbook", folder / "data", load_config(), count=5, seed=3))
+    config = load_config(overrides={"joints.epochs": 10, "joints.negatives_per_image": 20,
+                                    "joints.hard_negative_rounds": 0, "joints.weight_holdout": 0.5,
+                                    "bodies.folds": 2, "learned.enabled": True})
+    net = LearnedJointDetector(PinNet(8), nms_radius=config.joints.nms_radius, threshold=-1e9)
+    train = samples[:4]
+    net.threshold = float(np.sort(net.detect(load_grey(train[0].image_path))[1])[-8])  # a few peaks an image
+    det = train_subset_detectors([load_grey(s.image_path) for s in train], [s.label for s in train], config,
+                                 0, net=net)
+    return det, config, samples[4]
+
+
+def test_split_protocol_scores_the_learned_joint_methods(split_detectors, tmp_path):
+    """With the pin network, the split protocol trains and scores NET+FG and FUSED+FG beside
+    Table 1's joint methods (their body detectors too), conditions 13 and 14 run on them, the
+    cached detectors keep them, and the report's tables and curves show them."""
+    from linknet.evaluation.metrics import match_radius
+    from linknet.evaluation.protocol import _split_job
+    from linknet.fileio import load_grey
+    from linknet.pipeline import SubsetDetectors
+    from linknet.vision.foreground import filter_by_mask, foreground_mask
+
+    det, config, sample = split_detectors
+    assert det.joint_labels == ("SVM", "CSVM", "SVM+FG", "CSVM+FG", "NET+FG", "FUSED+FG")
+    assert {("FUSED+FG", "SVM7"), ("NET+FG", "SVM4")} <= set(det.bodies)
+    grey = load_grey(sample.image_path)
+    # NET+FG: the network's own peaks on the foreground; FUSED+FG: the fused detector's
+    stages = det.stages(config, "NET+FG", "SVM7")
+    fg = foreground_mask(grey, **stages.foreground)
+    for got, want in zip(stages.detect(grey), filter_by_mask(*det.learned.net.detect(grey), fg)):
+        np.testing.assert_array_equal(got, want)
+    fused_xy, fused_conf = det.stages(config, "FUSED+FG").detect(grey)
+    hog_xy, hog_conf = det.stages(config, "CSVM+FG").detect(grey)
+    assert len(fused_xy) >= len(hog_xy) and not np.allclose(np.sort(fused_conf)[-len(hog_conf):], np.sort(hog_conf))
+    # the cache's state round trip keeps the fusion
+    again = SubsetDetectors.from_state(det.to_state())
+    assert again.learned.weights == det.learned.weights
+    np.testing.assert_array_equal(again.stages(config, "FUSED+FG").detect(grey)[1], fused_conf)
+    # one test image: detections of every method, conditions 12-14
+    label = sample.label
+    radius = match_radius(label.width, label.height, config.evaluate.match_radius)
+    out = _split_job((det, config), (sample, 0, radius, True, (12, 13, 14)))
+    assert set(out["detections"]["joints"]) == set(det.joint_labels)
+    assert {"FUSED+FG SVM7", "NET+FG SVM7", "CSVM+FG SVM7"} <= set(out["detections"]["bodies"])
+    record = {"name": sample.name, "subset": label.subset, "radius": radius, **out["detections"],
+              "conditions": {str(c): out["conditions"][c][0] for c in (12, 13, 14)}}
+    results = split_results("textbook", [record], (12, 13, 14), 0.02)
+    assert list(results["joint_ap"])[-2:] == ["NET+FG", "FUSED+FG"]
+    assert results["optimization"]["13"]["condition"] == "FUSED+FG / SVM7 / GRAPH-THEORETIC / EXACT"
+    md = write_split_report(results, [record], tmp_path / "report").read_text()
+    table = md.split("## Joint detection")[1].split("Paper, per subset")[0]
+    assert "| NET+FG | FUSED+FG |" in table and "| paper mAP | 0.76 | 0.86 | 0.88 | 0.92 | - | - |" in table
+    assert "FUSED+FG SVM7" in md.split("## Body detection")[1]
+    # detectors without the network have Table 1's methods only, and say why not the others
+    plain = SubsetDetectors(det.joints, det.bodies, det.calibrations, det.ground)
+    assert plain.joint_labels == ("SVM", "CSVM", "SVM+FG", "CSVM+FG")
+    with pytest.raises(LinknetError, match="pin network"):
+        plain.stages(config, "FUSED+FG")
+
+
+def test_learned_conditions_need_the_pin_network(tmp_path):
+    from linknet.config import load_config
+    from linknet.evaluation.protocol import evaluate_split
+
+    config = load_config(overrides={"learned.enabled": False, "data.cache_dir": str(tmp_path)})
+    with pytest.raises(LinknetError, match="13, 14 detect joints with the pin network"):
+        evaluate_split("textbook", config, tmp_path / "out", (12, 13, 14))
+    assert CONDITIONS[13].learned and not CONDITIONS[12].learned
+    assert parse_conditions("all")[-2:] == (13, 14)
+
+
+def test_pin_network_of_the_split_protocol_is_trained_once(tmp_path, monkeypatch):
+    """The split protocol's pin network: trained on the randomized family once, then read back."""
+    from linknet.config import load_config
+    from linknet.evaluation import protocol
+
+    config = load_config(overrides={"learned.enabled": True, "learned.images": 2, "learned.epochs": 1,
+                                    "learned.width": 4, "data.cache_dir": str(tmp_path / "cache")})
+    net = protocol.cached_pin_network(config)
+    assert net.training["images"] == 2 and net.nms_radius == config.joints.nms_radius
+    assert len(list((tmp_path / "cache").glob("pinnet-*.pt"))) == 1
+    monkeypatch.setattr(protocol, "train_pin_network", lambda *a, **k: pytest.fail("trained again"))
+    again = protocol.cached_pin_network(config)
+    for a, b in zip(net.net.state_dict().values(), again.net.state_dict().values()):
+        assert (a == b).all()
+    other = load_config(overrides={"learned.enabled": True, "learned.images": 2, "learned.epochs": 2,
+                                   "learned.width": 4, "data.cache_dir": str(tmp_path / "cache")})
+    with pytest.raises(pytest.fail.Exception, match="trained again"):
+        protocol.cached_pin_network(other)  # another config, another network

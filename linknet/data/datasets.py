@@ -168,7 +168,7 @@ def randomized_samples(config: Config, count: int, seed: int = 0):
         yield f"{randomized.FAMILY}_{index:05d}", randomized.FAMILY, rendering, mech
 
 
-def _randomized_key(config: Config, count: int, seed: int) -> dict:
+def randomized_key(config: Config, count: int, seed: int) -> dict:
     return {"randomized": int(count), "seed": int(seed), "generator": config_to_dict(config.generator),
             "render": config_to_dict(config.render), "versions": _versions()}
 
@@ -176,7 +176,7 @@ def _randomized_key(config: Config, count: int, seed: int) -> dict:
 def generate_randomized(out: str | os.PathLike, config: Config, count: int, seed: int = 0,
                         progress: bool = True) -> Path:
     """A SPEC dataset of ``count`` images of the randomized family."""
-    key = _randomized_key(config, count, seed)
+    key = randomized_key(config, count, seed)
     return write_generated(out, randomized_samples(config, count, seed), count, config, key,
                            f"generate {randomized.FAMILY}", progress)
 
@@ -184,7 +184,7 @@ def generate_randomized(out: str | os.PathLike, config: Config, count: int, seed
 def cached_randomized(config: Config, count: int, seed: int, progress: bool = False) -> Path:
     """``count`` images of the randomized family of ``seed`` under ``config.data.cache_dir``,
     generated only when missing or out of date (as :func:`cached_split`)."""
-    key = _randomized_key(config, count, seed)
+    key = randomized_key(config, count, seed)
     path = Path(config.data.cache_dir) / f"{randomized.FAMILY}-{split_hash(key)}"
     if _stamped(path, key):
         return path

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,8 +39,8 @@ from tqdm import tqdm
 
 from linknet.calibration import expected_calibration_error, reliability
 from linknet.candidates import Candidates, Solution
-from linknet.config import Config
-from linknet.data.datasets import cached_split, split_subsets
+from linknet.config import Config, config_to_dict
+from linknet.data.datasets import cached_split, randomized_key, split_hash, split_subsets
 from linknet.data.labels import load_dataset
 from linknet.errors import LinknetError
 from linknet.evaluation.metrics import (
@@ -59,15 +60,25 @@ from linknet.evaluation.metrics import (
 from linknet.executor import JobFailed, SerialExecutor
 from linknet.fileio import atomic_write, atomic_write_json, load_grey, read_json
 from linknet.mechanics.linkage import Linkage
-from linknet.pipeline import SubsetDetectors, prepare_image, recognize, train_subset_detectors
+from linknet.pipeline import (
+    SubsetDetectors,
+    prepare_image,
+    recognize,
+    train_pin_network,
+    train_subset_detectors,
+)
 from linknet.structure.exact import ENGINES
 from linknet.vision.bodies import BODY_METHODS
 from linknet.vision.joints import JOINT_METHODS, joint_variants
+from linknet.vision.learned import LEARNED_VARIANTS, LearnedJointDetector
 
 #: Joint detection methods of Tables 3 and 6 (Table 1's: each joint detector, with and without h1).
 JOINT_LABELS = tuple(v.label for v in joint_variants())
 #: Joint methods whose detections the body detectors are trained and compared on (Tables 4 and 7).
 BODY_JOINT_LABELS = tuple(v.label for v in joint_variants() if v.foreground)
+#: The learned joint methods (the pin network alone, fused with the CSVM), scored beside Table 1's
+#: where the config's ``learned`` is enabled (their body detectors too).
+LEARNED_JOINT_LABELS = tuple(v.label for v in LEARNED_VARIANTS)
 #: Body detection methods of Tables 4 and 7, and ours (SVM6, SVM7; see linknet.vision.bodies).
 BODY_LABELS = tuple(m.label for m in BODY_METHODS.values() if not m.learned)  # the learned ones: train.py only
 TOP_N = (1, 5)
@@ -76,11 +87,12 @@ TOP_N = (1, 5)
 @dataclass(frozen=True)
 class Condition:
     """One experimental condition of Table 5 (ids 1-8, NSGA-II), or ours: 9 (CSVM+FG / SVM6), 10
-    (CSVM+FG / SVM7), and the exact search over calibrated evidence with condition 5's detectors
-    (11) and condition 10's (12)."""
+    (CSVM+FG / SVM7), the exact search over calibrated evidence with condition 5's detectors
+    (11) and condition 10's (12), and with learned joints (issue 15): the pin network fused with
+    the CSVM (13, the shipped models' joints) and alone (14), both with SVM7 bodies."""
 
     id: int
-    joints: str       # "SVM+FG" or "CSVM+FG"
+    joints: str       # "SVM+FG", "CSVM+FG", or learned: "FUSED+FG", "NET+FG"
     bodies: str       # "SVM4", "SVM2", "SVM6" or "SVM7"
     constraints: str  # "naive" or "graph"
     engine: str | None = None  # None: the config's (NSGA-II); "exact": linknet.structure.exact
@@ -91,6 +103,11 @@ class Condition:
         if self.engine:
             return self.engine
         return "fast" if ENGINES.get(config.optimizer.engine).direct else config.optimizer.engine
+
+    @property
+    def learned(self) -> bool:
+        """Whether its joints need the pin network (the config's ``learned``)."""
+        return self.joints in LEARNED_JOINT_LABELS
 
     @property
     def name(self) -> str:
@@ -111,7 +128,9 @@ CONDITIONS = {
         _condition(5, "svm", "svm4", "graph"), _condition(6, "csvm", "svm4", "graph"),
         _condition(7, "svm", "svm2", "graph"), _condition(8, "csvm", "svm2", "graph"),
         _condition(9, "csvm", "svm6", "graph"), _condition(10, "csvm", "svm7", "graph"),
-        _condition(11, "svm", "svm4", "graph", "exact"), _condition(12, "csvm", "svm7", "graph", "exact"))
+        _condition(11, "svm", "svm4", "graph", "exact"), _condition(12, "csvm", "svm7", "graph", "exact"),
+        Condition(13, "FUSED+FG", BODY_METHODS["svm7"].label, "graph", "exact"),
+        Condition(14, "NET+FG", BODY_METHODS["svm7"].label, "graph", "exact"))
 }
 
 
@@ -123,13 +142,13 @@ def parse_conditions(text: str | Iterable[int]) -> tuple[int, ...]:
         try:
             ids = [int(p) for p in text.replace(" ", "").split(",") if p]
         except ValueError:
-            raise LinknetError(f"conditions must be 'all' or ids 1-12 separated by commas, got {text!r}",
+            raise LinknetError(f"conditions must be 'all' or ids 1-14 separated by commas, got {text!r}",
                                "--conditions") from None
     else:
         ids = [int(i) for i in text]
     bad = [i for i in ids if i not in CONDITIONS]
     if bad or not ids:
-        raise LinknetError(f"conditions must be ids 1-8 of Table 5 or 9-12 (ours), got {text!r}", "--conditions")
+        raise LinknetError(f"conditions must be ids 1-8 of Table 5 or 9-14 (ours), got {text!r}", "--conditions")
     return tuple(sorted(set(ids)))
 
 
@@ -529,6 +548,10 @@ def evaluate_split(split: str, config: Config, out: str | Path, conditions: Iter
     """
     out = Path(out)
     conditions = parse_conditions(conditions)
+    learned = [c for c in conditions if CONDITIONS[c].learned]
+    if learned and not config.learned.enabled:
+        raise LinknetError(f"conditions {', '.join(map(str, learned))} detect joints with the pin network: "
+                           "the config's learned.enabled is false", "--conditions")
     log = log or (lambda msg: None)
     samples = load_dataset(cached_split(split, config, progress=progress))
     _, test_subsets = split_subsets(split)
@@ -540,28 +563,29 @@ def evaluate_split(split: str, config: Config, out: str | Path, conditions: Iter
         if not test:
             raise LinknetError(f"test subset {subset!r} has no images", split)
         plans.append((subset, train, test))
+    net = cached_pin_network(config, progress, log) if config.learned.enabled else None
     if executor is not None and executor.workers > 1:
         # the subsets' detectors side by side, one worker each; in this process they train in turn
-        train_subsets([(subset, train) for subset, train, _ in plans], config, out, executor, progress, log)
+        train_subsets([(subset, train) for subset, train, _ in plans], config, out, executor, progress, log, net)
     for subset, train, test in plans:
         subset_records, timings[subset] = evaluate_subset(subset, train, test, config, out, conditions,
-                                                          progress, log, executor)
+                                                          progress, log, executor, net)
         records += subset_records
     return split_results(split, records, conditions, config.evaluate.match_radius, timings), records
 
 
 def evaluate_subset(subset: str, train: list, test: list, config: Config, out: Path, conditions: tuple[int, ...],
-                    progress: bool = False, log: Callable[[str], None] = lambda msg: None, executor=None
-                    ) -> tuple[list[dict], dict]:
-    """One held-out subset of the split protocol: its detectors (trained on ``train``, or read
-    back from the cache), then every test image (on ``executor``, default this process; its
-    workers read the images at their paths, this process writes every cached file). Returns
-    the image records and the timings."""
+                    progress: bool = False, log: Callable[[str], None] = lambda msg: None, executor=None,
+                    net: LearnedJointDetector | None = None) -> tuple[list[dict], dict]:
+    """One held-out subset of the split protocol: its detectors (trained on ``train``, with the
+    pin network ``net`` where given, or read back from the cache), then every test image (on
+    ``executor``, default this process; its workers read the images at their paths, this process
+    writes every cached file). Returns the image records and the timings."""
     t0 = time.perf_counter()
     folder = out / "cache" / subset
     seconds_path = folder / "seconds.json"
     trained = not (folder / "detectors.pt").is_file()
-    detectors = cached_detectors(folder / "detectors.pt", train, config, progress, log, subset)
+    detectors = cached_detectors(folder / "detectors.pt", train, config, progress, log, subset, net)
     elapsed = time.perf_counter() - t0
     spent = accumulate_seconds(seconds_path, {"training": elapsed} if trained else {}, replace=("training",))
     timings = {"training": spent.get("training", elapsed), "train_images": len(train), "test_images": len(test)}
@@ -572,7 +596,8 @@ def evaluate_subset(subset: str, train: list, test: list, config: Config, out: P
     for index, sample in enumerate(test):
         label = sample.label
         radius = match_radius(label.width, label.height, config.evaluate.match_radius)
-        det = _cached(folder / f"{sample.name}.detections.json")
+        det = _cached(folder / f"{sample.name}.detections.json",
+                      lambda d: all(jm in d["joints"] for jm in detectors.joint_labels))
         done = {cid: _cached(folder / f"{sample.name}.c{cid}.json") for cid in conditions}
         todo = tuple(cid for cid, rec in done.items() if rec is None)
         if det is not None and not todo:
@@ -628,7 +653,7 @@ def detection_records(detectors: SubsetDetectors, config: Config, grey: np.ndarr
     """Joint records of every joint method and body records of every (joint, body) combination."""
     joints, bodies = {}, {}
     matches = {}
-    for jm in JOINT_LABELS:
+    for jm in detectors.joint_labels:
         xy, conf = detectors.stages(config, jm).detect(grey)
         joints[jm], p2t = joint_record(xy, conf, truth, radius)
         matches[jm] = (xy, conf, p2t)
@@ -640,29 +665,60 @@ def detection_records(detectors: SubsetDetectors, config: Config, grey: np.ndarr
 
 
 def cached_detectors(path: Path, train: list, config: Config, progress: bool = False,
-                     log: Callable[[str], None] = lambda msg: None, subset: str = "") -> SubsetDetectors:
+                     log: Callable[[str], None] = lambda msg: None, subset: str = "",
+                     net: LearnedJointDetector | None = None) -> SubsetDetectors:
     """One test subset's detectors, read from ``path`` or trained on the ``train`` samples
-    (:func:`linknet.pipeline.train_subset_detectors`) and written there atomically."""
-    det = _read_detectors(path)
+    (:func:`linknet.pipeline.train_subset_detectors`, with the pin network ``net`` where given)
+    and written there atomically."""
+    det = _read_detectors(path, net is not None)
     if det is None:
         log(f"training detectors without subset {subset} on {len(train)} images")
-        det = SubsetDetectors.from_state(_write_detectors(path, _train_job(config, (train, progress))[0]))
+        det = SubsetDetectors.from_state(_write_detectors(path, _train_job((config, net), (train, progress))[0]))
     return det
 
 
+def cached_pin_network(config: Config, progress: bool = False,
+                       log: Callable[[str], None] = lambda msg: None) -> LearnedJointDetector:
+    """The split protocol's pin network (the learned methods' and conditions 13, 14's): the
+    network of ``config.learned``, trained on the randomized family only, as ``train.py`` trains
+    the shipped models', so one network serves every held-out subset. Cached under
+    ``data.cache_dir`` by everything that decides it; trained on every core."""
+    c = config.learned
+    key = {"learned": config_to_dict(c), "nms_radius": config.joints.nms_radius,
+           "data": randomized_key(config, c.images, c.seed)}
+    path = Path(config.data.cache_dir) / f"pinnet-{split_hash(key)}.pt"
+    if path.is_file():
+        try:
+            return LearnedJointDetector.from_state(torch.load(path, map_location="cpu", weights_only=True))
+        except Exception:  # a torn or foreign file: train again
+            pass
+    log(f"training the pin network on {c.images} randomized images ({c.epochs} epochs) -> {path}")
+    threads = torch.get_num_threads()
+    torch.set_num_threads(config.train.threads or os.cpu_count() or 1)
+    try:
+        net = train_pin_network(config, progress)
+    finally:
+        torch.set_num_threads(threads)
+    state = net.to_state()
+    atomic_write(path, lambda f: torch.save(state, f))
+    return net
+
+
 def train_subsets(plans: list[tuple[str, list]], config: Config, out: Path, executor,
-                  progress: bool = False, log: Callable[[str], None] = lambda msg: None) -> None:
+                  progress: bool = False, log: Callable[[str], None] = lambda msg: None,
+                  net: LearnedJointDetector | None = None) -> None:
     """Train on ``executor`` the detectors of each ``(held-out subset, training samples)`` whose
-    ``out/cache/SUBSET/detectors.pt`` is missing or unreadable; written here as each ends, with
-    its training seconds (what :func:`evaluate_subset` then reads back)."""
+    ``out/cache/SUBSET/detectors.pt`` is missing or unreadable (with the pin network ``net``
+    where given); written here as each ends, with its training seconds (what
+    :func:`evaluate_subset` then reads back)."""
     todo = [(subset, train) for subset, train in plans
-            if _read_detectors(out / "cache" / subset / "detectors.pt") is None]
+            if _read_detectors(out / "cache" / subset / "detectors.pt", net is not None) is None]
     if not todo:
         return
     log(f"training the detectors of {len(todo)} subsets {executor.where}: "
         + ", ".join(f"without {subset} on {len(train)} images" for subset, train in todo))
     bar = tqdm(total=len(todo), desc="training", unit="subset", disable=not progress)
-    for k, result in executor.map(_train_job, config, [(train, False) for _, train in todo]):
+    for k, result in executor.map(_train_job, (config, net), [(train, False) for _, train in todo]):
         subset = todo[k][0]
         state, seconds = _job_result(result, f"detectors without {subset}")
         folder = out / "cache" / subset
@@ -672,21 +728,26 @@ def train_subsets(plans: list[tuple[str, list]], config: Config, out: Path, exec
     bar.close()
 
 
-def _train_job(config: Config, item) -> tuple[dict, float]:
-    """Train one subset's detectors: ``(their state, seconds)``."""
+def _train_job(shared, item) -> tuple[dict, float]:
+    """Train one subset's detectors (``shared``: the config and the pin network or None):
+    ``(their state, seconds)``."""
+    config, net = shared
     train, progress = item
     t0 = time.perf_counter()
     images = [load_grey(s.image_path) for s in train]
-    det = train_subset_detectors(images, [s.label for s in train], config, config.train.seed, progress)
+    det = train_subset_detectors(images, [s.label for s in train], config, config.train.seed, progress, net)
     return det.to_state(), time.perf_counter() - t0
 
 
-def _read_detectors(path: Path) -> SubsetDetectors | None:
+def _read_detectors(path: Path, learned: bool = False) -> SubsetDetectors | None:
+    """The cached detectors at ``path`` (with the learned methods where ``learned``), else None."""
     if path.is_file():
         try:
-            return SubsetDetectors.from_state(torch.load(path, map_location="cpu", weights_only=True))
+            det = SubsetDetectors.from_state(torch.load(path, map_location="cpu", weights_only=True))
         except Exception:  # a stale or foreign file: train again
-            pass
+            return None
+        if (det.learned is not None) == learned:
+            return det
     return None
 
 
@@ -697,8 +758,11 @@ def _write_detectors(path: Path, state: dict) -> dict:
 
 def split_results(split: str, records: list[dict], conditions: Iterable[int], radius_fraction: float,
                   timings: dict | None = None) -> dict:
-    """results.json of :func:`evaluate_split`: Tables 3/6 (joint AP), 4/7 (body AP), Figures 17/20."""
-    joints = {jm: detection_summary([(r["subset"], r["joints"][jm]) for r in records]) for jm in JOINT_LABELS}
+    """results.json of :func:`evaluate_split`: Tables 3/6 (joint AP), 4/7 (body AP), Figures 17/20;
+    the learned joint methods beside Table 1's where every record has them."""
+    learned = [jm for jm in LEARNED_JOINT_LABELS if records and all(jm in r["joints"] for r in records)]
+    joints = {jm: detection_summary([(r["subset"], r["joints"][jm]) for r in records])
+              for jm in JOINT_LABELS + tuple(learned)}
     combos = sorted({k for r in records for k in r["bodies"]},
                     key=lambda k: (BODY_LABELS.index(k.split(" ", 1)[1]), k))
     bodies = {k: detection_summary([(r["subset"], r["bodies"][k]) for r in records]) for k in combos}

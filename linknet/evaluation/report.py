@@ -15,7 +15,15 @@ from PIL import Image
 
 from linknet.candidates import read_recognition
 from linknet.evaluation.metrics import average_precision, pr_curve
-from linknet.evaluation.protocol import BODY_JOINT_LABELS, BODY_LABELS, CONDITIONS, JOINT_LABELS, TOP_N, _pool
+from linknet.evaluation.protocol import (
+    BODY_JOINT_LABELS,
+    BODY_LABELS,
+    CONDITIONS,
+    JOINT_LABELS,
+    LEARNED_JOINT_LABELS,
+    TOP_N,
+    _pool,
+)
 from linknet.fileio import atomic_write_bytes, load_rgb
 from linknet.vision.joints import joint_variants
 from linknet.viz import draw_candidates, draw_linkage, side_by_side
@@ -38,10 +46,12 @@ PAPER_BODY_AP = {
                "user10": (0.65, 0.66, 0.15, 0.23, 0.07, 0.15, 0.11, 0.15),
                "mAP": (0.51, 0.53, 0.22, 0.28, 0.13, 0.18, 0.22, 0.28)},
 }
-BODY_COLUMNS = tuple(f"{jm} {bm}" for bm in BODY_LABELS for jm in BODY_JOINT_LABELS)
-#: Which joint methods re-score with context classifiers (their body curves are dashed).
-USES_CONTEXT = {v.label: v.use_context for v in joint_variants()}
-PAPER_BODY_COLUMNS = BODY_COLUMNS[:8]  # the paper's four methods
+BODY_COLUMNS = tuple(f"{jm} {bm}" for bm in BODY_LABELS for jm in BODY_JOINT_LABELS + LEARNED_JOINT_LABELS)
+#: The line of a body method's curve by its joints: solid with SVM+FG, dashed with the context
+#: classifiers (CSVM+FG), dash-dotted fused with the pin network, dotted the network alone.
+LINE_STYLES = {**{v.label: "--" if v.use_context else "-" for v in joint_variants()},
+               "FUSED+FG": "-.", "NET+FG": ":"}
+PAPER_BODY_COLUMNS = tuple(f"{jm} {bm}" for bm in BODY_LABELS[:4] for jm in BODY_JOINT_LABELS)  # the paper's four
 #: Figures 17 and 20 are bar charts; the paper's text states these of their values.
 PAPER_OPTIMIZATION = {
     "textbook": {
@@ -87,9 +97,10 @@ def split_markdown(results: dict) -> str:
     figure = "17" if split == "textbook" else "20"
     lines = [f"# linknet evaluation: {split} split", "",
              f"{results['images']} test images in subsets {', '.join(subsets)}; conditions "
-             f"{', '.join(map(str, results['conditions']))} of Table 5 (9 to 12 are ours: 9 and 10 CSVM+FG joints "
+             f"{', '.join(map(str, results['conditions']))} of Table 5 (9 to 14 are ours: 9 and 10 CSVM+FG joints "
              "with SVM6 and SVM7 bodies; 11 and 12 the exact search over calibrated evidence with the "
-             "detectors of 5 and 10). SVM6 and SVM7 are ours too: SVM6 is SVM4's features plus whether the "
+             "detectors of 5 and 10; 13 and 14 the same search and SVM7 bodies with learned joints, the pin "
+             "network fused with the CSVM and alone). SVM6 and SVM7 are ours too: SVM6 is SVM4's features plus whether the "
              "pair's cheapest path passes a third joint, and that joint's confidence; SVM7 adds the "
              "mean ink along the pair's straight segment and learns on the quadratic map of the "
              "seven features. " + _radius_line(results), "",
@@ -97,11 +108,17 @@ def split_markdown(results: dict) -> str:
              "(section 6.2). The paper's subsets are other images (private datasets), so only "
              "the mAP rows and the trends are comparable.", ""]
     ja = results["joint_ap"]
+    methods = list(ja)  # Table 1's, then the learned ones where scored
     lines += [f"## Joint detection AP (Table {table_j})", ""]
-    rows = [[s] + [_fmt(ja[m]["per_subset"].get(s)) for m in JOINT_LABELS] for s in subsets]
-    rows.append(["**mAP**"] + [f"**{_fmt(ja[m]['map'])}**" for m in JOINT_LABELS])
-    rows.append(["paper mAP"] + [f"{v:.2f}" for v in PAPER_JOINT_AP[split]["mAP"]])
-    lines += _table(["subset"] + list(JOINT_LABELS), rows) + [""]
+    if len(methods) > len(JOINT_LABELS):
+        lines += ["Ours beside Table 1's: NET+FG, the pin network alone (trained on the randomized family "
+                  "only); FUSED+FG, the pin network fused with the CSVM (the fusion fitted on the training "
+                  "subsets), as the shipped models detect.", ""]
+    rows = [[s] + [_fmt(ja[m]["per_subset"].get(s)) for m in methods] for s in subsets]
+    rows.append(["**mAP**"] + [f"**{_fmt(ja[m]['map'])}**" for m in methods])
+    paper = dict(zip(JOINT_LABELS, PAPER_JOINT_AP[split]["mAP"]))
+    rows.append(["paper mAP"] + [f"{paper[m]:.2f}" if m in paper else "-" for m in methods])
+    lines += _table(["subset"] + methods, rows) + [""]
     lines += ["Paper, per subset:", ""]
     lines += _table(["subset"] + list(JOINT_LABELS),
                     [[s] + [f"{v:.2f}" for v in vals] for s, vals in PAPER_JOINT_AP[split].items()]) + [""]
@@ -266,8 +283,8 @@ def _reliability_figure(calibrations: dict):
 def pr_chart(curves: dict[str, tuple[np.ndarray, np.ndarray, float | None]], title: str, path: Path) -> Path:
     """PR curves ``{name: (precision, recall, ap)}`` in one PNG.
 
-    As the paper's Figures 16 and 19: a body method's two curves share a colour, solid with
-    SVM+FG joints and dashed with CSVM+FG ones.
+    As the paper's Figures 16 and 19: a body method's curves share a colour, their line says the
+    joints (:data:`LINE_STYLES`).
     """
     plt = _pyplot()
 
@@ -276,7 +293,7 @@ def pr_chart(curves: dict[str, tuple[np.ndarray, np.ndarray, float | None]], tit
     colours = plt.get_cmap("tab10").colors
     for name, (p, r, ap) in curves.items():
         joints = name.split(" ", 1)[0]
-        style = "--" if " " in name and USES_CONTEXT.get(joints) else "-"
+        style = LINE_STYLES.get(joints, "-") if " " in name else "-"
         colour = colours[methods.index(name.split(" ", 1)[-1]) % len(colours)]
         ax.plot(r, p, style, color=colour, label=f"{name} (AP {_fmt(ap)})")
     ax.set_xlim(0, 1.0)
@@ -290,7 +307,8 @@ def pr_chart(curves: dict[str, tuple[np.ndarray, np.ndarray, float | None]], tit
 
 def split_curves(records: list[dict], kind: str) -> dict[str, tuple]:
     """Pooled PR curves of every method in split records (``kind``: "joints" or "bodies")."""
-    names = JOINT_LABELS if kind == "joints" else [c for c in BODY_COLUMNS if records and c in records[0][kind]]
+    columns = JOINT_LABELS + LEARNED_JOINT_LABELS if kind == "joints" else BODY_COLUMNS
+    names = [c for c in columns if records and all(c in r[kind] for r in records)]
     out = {}
     for name in names:
         conf, tp, n = _pool([r[kind][name] for r in records])
@@ -370,7 +388,7 @@ def write_tensorboard(logdir: str | Path, results: dict, records: list[dict], im
     try:
         split = "joint_ap" in results and isinstance(results["joint_ap"], dict)
         if split:
-            for kind, names in (("joints", JOINT_LABELS), ("bodies", list(results["body_ap"]))):
+            for kind, names in (("joints", list(results["joint_ap"])), ("bodies", list(results["body_ap"]))):
                 for name in names:
                     add_pr_curve(writer, f"pr_{kind}/{name}/all", [r[kind][name] for r in records], step)
                     for s in results["subsets"]:

@@ -26,7 +26,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from linknet.vision.foreground import filter_by_mask
-from linknet.vision.joints import non_maximum_suppression
+from linknet.vision.joints import JointVariant, non_maximum_suppression
 
 #: working pixels per cell of the output maps
 STRIDE = 4
@@ -36,6 +36,9 @@ INPUT_SCALE = 0.5
 TARGET_SIGMA = 1.0
 #: a candidate only the network proposed joins above this fused log-odds (``learned.floor``)
 FUSION_FLOOR = -2.0
+#: The learned joint methods of the split protocol, beside Table 1's (both with h1): the network
+#: alone (``NET+FG``) and fused with the CSVM (``FUSED+FG``, what the shipped models detect with).
+LEARNED_VARIANTS = (JointVariant("NET+FG", False, True), JointVariant("FUSED+FG", True, True))
 
 
 def _conv(cin: int, cout: int, stride: int = 1, dilation: int = 1) -> nn.Sequential:
@@ -144,8 +147,12 @@ class LearnedJointDetector:
         y = (rows.float() + off[1]) * STRIDE - 0.5
         return torch.stack([x, y], 1).double().numpy().reshape(-1, 2), maps[0, rows, cols].double().numpy()
 
-    def detect(self, grey: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return self.peaks(self.maps(grey))
+    def detect(self, grey: np.ndarray, mask: np.ndarray | None = None, use_context: bool | None = None,
+               threshold: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The suppressed peaks of ``grey`` (those inside ``mask`` where given), as a joint
+        detector gives them; ``use_context`` and ``threshold`` (the HOG detector's) do not apply."""
+        xy, logit = self.peaks(self.maps(grey))
+        return (xy, logit) if mask is None else filter_by_mask(xy, logit, mask)
 
     def logits_at(self, maps: Tensor, xy: np.ndarray) -> np.ndarray:
         """The largest centre logit of :meth:`maps` within half the suppression radius of each
