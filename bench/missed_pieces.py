@@ -2,7 +2,8 @@
 
     python bench/missed_pieces.py OUT DATA [--json FILE]
 
-OUT is an ``evaluate.py --data DATA --out OUT`` folder. A true joint is missed when no candidate
+OUT is an ``evaluate.py --data DATA --out OUT`` (or ``--held-out``) folder; images it has no
+prediction of (the training subsets of a split, for ``--held-out``) are left out. A true joint is missed when no candidate
 joint (``OUT/predictions/NAME.json``, after h2) lies within the match radius; a required true
 edge (SPEC section 3, the labels' conventions as the evaluation keeps them) is missed when no
 candidate edge joins candidates near both of its ends. Prints one line an image and the totals.
@@ -42,7 +43,10 @@ def main(argv=None) -> int:
     rows = {}
     for sample in load_dataset(args.data):
         name = Path(sample.image_path).stem
-        prediction = json.loads((Path(args.out) / "predictions" / f"{name}.json").read_text())
+        path = Path(args.out) / "predictions" / f"{name}.json"
+        if not path.is_file():
+            continue
+        prediction = json.loads(path.read_text())
         rows[name] = missed(prediction, sample.label)
         r = rows[name]
         print(f"{name:32s} joints {r['joints_missed']}/{r['joints']} missed, edges {r['edges_missed']}/{r['edges']}")

@@ -41,7 +41,7 @@ from linknet.evaluation.metrics import average_precision  # noqa: E402
 from linknet.fileio import load_grey  # noqa: E402
 from linknet.interface.recognize import load_default_model  # noqa: E402
 from linknet.pipeline import detect_joints  # noqa: E402
-from linknet.vision.ground import GroundDetector, ground_samples  # noqa: E402
+from linknet.vision.ground import GroundDetector, ground_points, ground_samples  # noqa: E402
 from linknet.vision.joints import fit_logistic  # noqa: E402
 from linknet import pipeline  # noqa: E402
 
@@ -52,6 +52,8 @@ def main(argv=None) -> int:
     p.add_argument("--images", type=int, default=200, help="at most this many training images")
     p.add_argument("--scales", nargs="+", default=["2,3", "2"], help="context windows, in joint windows")
     p.add_argument("--l2", type=float, nargs="+", default=[0.01, 0.03, 0.1])
+    p.add_argument("--net", action="store_true",
+                   help="also each setting with the pin network's ground logit at the point as a feature")
     p.add_argument("--whole", action="store_true", help="the whole mechanism on the three looks")
     p.add_argument("--count", type=int, default=24, help="--whole: new images of each look")
     p.add_argument("--drawn", type=float, nargs="+", default=[0.0, 0.5], help="--whole: SYMBOLS_DRAWN values")
@@ -67,11 +69,19 @@ def main(argv=None) -> int:
     labels = [s.label for s in samples]
     detections = [detect_joints(model.joints, g, model.config) for g in tqdm(greys, desc="joints", unit="image")]
     family = np.array([families.index(s.label.subset) for s in samples])
-    for scales in args.scales:
+    net_logits = None
+    if args.net:
+        net = model.joints.net
+        net_logits = torch.as_tensor(np.concatenate([
+            ground_logits(net.maps(g)[3], ground_points(lab, xy)[0])
+            for g, lab, (xy, _) in zip(tqdm(greys, desc="pin network", unit="image"), labels, detections)]))
+    for scales, with_net in ((s, n) for s in args.scales for n in ((False, True) if args.net else (False,))):
         t0 = time.perf_counter()
         detector = GroundDetector(scales=tuple(float(v) for v in scales.split(",")))
         xs, ys = ground_samples(detector, greys, labels, detections)
         x, y = torch.cat(xs).float(), np.concatenate(ys)
+        if with_net:
+            x = torch.cat([x, net_logits.float()[:, None]], 1)
         which = np.concatenate([np.full(len(v), f) for v, f in zip(ys, family)])
         target = torch.as_tensor(y, dtype=torch.float32)
         for l2 in args.l2:
@@ -82,11 +92,21 @@ def main(argv=None) -> int:
                 scores[which == f] = (x[inside] @ w + b).double().numpy()
             platt = Platt.fit(scores, y)
             print(json.dumps({"split": args.split, "images": len(samples), "scales": scales, "l2": l2,
+                              "net": with_net,
                               "samples": len(y), "ground": int(y.sum()),
                               "leave_family_out_ap": round(average_precision(scores, y, int(y.sum())), 4),
                               "ece": round(expected_calibration_error(platt(scores), y), 4),
                               "seconds": round(time.perf_counter() - t0, 1)}), flush=True)
     return 0
+
+
+def ground_logits(ground_map: torch.Tensor, xy: np.ndarray) -> np.ndarray:
+    """The pin network's ground logit at the cell of each point ``(K, 2)``."""
+    from linknet.vision.learned import STRIDE
+
+    h, w = ground_map.shape
+    cells = np.rint((np.asarray(xy, np.float64).reshape(-1, 2) + 0.5) / STRIDE).astype(int)
+    return ground_map[np.clip(cells[:, 1], 0, h - 1), np.clip(cells[:, 0], 0, w - 1)].double().numpy()
 
 
 def whole(args) -> int:

@@ -221,8 +221,8 @@ def test_subprocess_reports_without_traceback(tmp_path, untrained_checkpoint):
     proc = subprocess.run([sys.executable, "-m", "linknet", "recognize", *map(str, files), "--out",
                            str(tmp_path / "o"), "--checkpoint", str(untrained_checkpoint)],
                           capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 1
-    assert "Traceback" not in proc.stderr
+    assert proc.returncode == 1, proc.stderr  # (the message kept: this failed once, unexplained)
+    assert "Traceback" not in proc.stderr, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == len(files), proc.stderr
     # one line per input, in the order the workers finish (one per core by default)

@@ -91,24 +91,30 @@ class GroundDetector:
         return det
 
 
+def ground_points(label, xy: np.ndarray, match_fraction: float = MATCH_FRACTION) -> tuple[np.ndarray, np.ndarray]:
+    """The points one image's ground samples are read at: its detections ``xy`` (out-of-fold
+    ones, as the search meets them) and the true joints no detection matched, ``(K, 2)``; and
+    whether each lies within the match radius of a true ground pivot ``(K,)``."""
+    xy = np.asarray(xy, np.float64).reshape(-1, 2)
+    truth = np.asarray(label.linkage.joints, np.float64).reshape(-1, 2)
+    radius = match_radius(label.width, label.height, match_fraction)
+    if len(truth) and len(xy):
+        missed = np.linalg.norm(truth[:, None] - xy[None], axis=2).min(axis=1) > radius
+        xy = np.concatenate([xy, truth[missed]])
+    elif len(truth):
+        xy = truth
+    pivots = truth[list(label.linkage.ground)]
+    y = (np.linalg.norm(xy[:, None] - pivots[None], axis=2).min(axis=1) <= radius if len(pivots) and len(xy)
+         else np.zeros(len(xy), bool))
+    return xy, y
+
+
 def ground_samples(detector: GroundDetector, images: list[np.ndarray], labels: list, detections: list,
                    match_fraction: float = MATCH_FRACTION) -> tuple[list[torch.Tensor], list[np.ndarray]]:
-    """Per image, the descriptors and truth of its detections (out-of-fold ones, as the search
-    meets them) and of the true joints no detection matched: a sample is positive where it lies
-    within the match radius of a true ground pivot."""
+    """Per image, the descriptors and truth of the points of :func:`ground_points`."""
     xs, ys = [], []
     for grey, label, (xy, _) in zip(images, labels, detections):
-        xy = np.asarray(xy, np.float64).reshape(-1, 2)
-        truth = np.asarray(label.linkage.joints, np.float64).reshape(-1, 2)
-        radius = match_radius(label.width, label.height, match_fraction)
-        if len(truth) and len(xy):
-            missed = np.linalg.norm(truth[:, None] - xy[None], axis=2).min(axis=1) > radius
-            xy = np.concatenate([xy, truth[missed]])
-        elif len(truth):
-            xy = truth
-        pivots = truth[list(label.linkage.ground)]
-        y = (np.linalg.norm(xy[:, None] - pivots[None], axis=2).min(axis=1) <= radius if len(pivots) and len(xy)
-             else np.zeros(len(xy), bool))
+        xy, y = ground_points(label, xy, match_fraction)
         xs.append(detector.describe(grey, xy))
         ys.append(y)
     return xs, ys
