@@ -3,6 +3,7 @@
     python bench/study_exact_priors.py textbook|sketch [--count 40] [--checkpoint MODEL.pt]
         [--body-priors ...] [--frame-priors ...] [--no-reference] [--max-nodes N] [--strongest K ...]
         [--evidence marginal|conditional] [--ground on|off] [--tracer-priors none 1.0 ...]
+        [--joint-weights 1 0.5 ...] [--edge-weights 1 0.5 ...] [--ground-weights 1 ...]
 
 Draws ``count`` new images of the split's *training* families (or sketchers) with a seed no
 training run uses, recognizes them with the shipped model of the split (its vision stages once
@@ -15,8 +16,11 @@ often its node budget ran out and how often a fallback answered. ``--max-nodes``
 joints (:data:`linknet.structure.exact.MAX_NODES`, :data:`~linknet.structure.exact.STRONGEST`;
 ``--strongest 0``: none, NSGA-II answers where the budget runs out). ``--ground off`` leaves the
 ground detector's evidence out (``optimizer.ground_evidence``); ``--tracer-priors`` adds a grid of
-``optimizer.tracer_prior`` (``none``: no tracers). The held-out subsets and the
-real drawings take no part.
+``optimizer.tracer_prior`` (``none``: no tracers). ``--joint-weights``, ``--edge-weights`` and
+``--ground-weights`` add a grid of weights of each kind of evidence (every calibrated probability
+of the kind tempered, ``sigmoid(w * logit(p))``: the kind's log-odds scaled by ``w``; 1: as
+calibrated; the evidence is not independent, so a kind may count for less). The held-out subsets
+and the real drawings take no part.
 """
 from __future__ import annotations
 
@@ -65,6 +69,20 @@ def selection_set(split: str, count: int):
     return out
 
 
+def tempered(cands, joint: float, edge: float, ground: float):
+    """The candidates with each kind's calibrated probabilities tempered: log-odds times the weight."""
+    def temper(p, w):
+        if p is None or w == 1.0:
+            return p
+        p = np.asarray(p, np.float64)
+        return np.clip(1.0 / (1.0 + np.exp(-w * (np.log(p) - np.log1p(-p)))), 1e-9, 1 - 1e-9)
+
+    return replace(cands, joint_probability=temper(cands.joint_probability, joint),
+                   edge_probability=temper(cands.edge_probability, edge),
+                   edge_given_joints=temper(cands.edge_given_joints, edge),
+                   ground_probability=temper(cands.ground_probability, ground))
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     p.add_argument("split", choices=["textbook", "sketch"])
@@ -79,6 +97,9 @@ def main(argv=None) -> int:
                    help="the ground symbols' evidence (optimizer.ground_evidence; default: the model's)")
     p.add_argument("--tracer-priors", nargs="+", default=None,
                    help="the grid's tracer priors in nats ('none': no tracers; default: the model's)")
+    for kind in ("joint", "edge", "ground"):
+        p.add_argument(f"--{kind}-weights", type=float, nargs="+", default=[1.0],
+                       help=f"the grid's weights of the {kind}s' evidence")
     p.add_argument("--max-nodes", type=int, default=exact.MAX_NODES, help="the exact search's node budget")
     p.add_argument("--strongest", type=int, nargs="+", default=list(exact.STRONGEST),
                    help="joint counts of the fallback searches (0: none)")
@@ -104,9 +125,10 @@ def main(argv=None) -> int:
     rows = []
     tracers = ([None if t == "none" else float(t) for t in args.tracer_priors] if args.tracer_priors
                else [model.config.optimizer.tracer_prior])
-    settings = [(None, None, None)] if not args.no_reference else []
-    settings += [(b, f, t) for t in tracers for f in args.frame_priors for b in args.body_priors]
-    for body_prior, frame_prior, tracer_prior in settings:
+    settings = [(None, None, None, (1.0, 1.0, 1.0))] if not args.no_reference else []
+    settings += [(b, f, t, (wj, we, wg)) for t in tracers for f in args.frame_priors for b in args.body_priors
+                 for wj in args.joint_weights for we in args.edge_weights for wg in args.ground_weights]
+    for body_prior, frame_prior, tracer_prior, weights in settings:
         if body_prior is None:  # the reference: NSGA-II (fast, five runs) and its default ordering
             config = replace(model.config.optimizer, engine="fast")
         else:
@@ -114,6 +136,7 @@ def main(argv=None) -> int:
                              tracer_prior=tracer_prior)
         recs, seconds, spent, fallbacks = [], [], 0, 0
         for c, truth, radius in items:
+            c = tempered(c, *weights)
             t0 = time.perf_counter()
             result = optimize(c, config)
             seconds.append(time.perf_counter() - t0)
@@ -130,7 +153,8 @@ def main(argv=None) -> int:
                "mean_seconds": float(np.mean(seconds)), "max_seconds": float(np.max(seconds)),
                "budget_spent": spent, "fallbacks": fallbacks}
         if body_prior is not None:
-            row.update(tracer_prior=tracer_prior, max_nodes=exact.MAX_NODES, strongest=list(exact.STRONGEST), evidence=config.edge_evidence,
+            row.update(joint_weight=weights[0], edge_weight=weights[1], ground_weight=weights[2],
+                       tracer_prior=tracer_prior, max_nodes=exact.MAX_NODES, strongest=list(exact.STRONGEST), evidence=config.edge_evidence,
                        ground=config.ground_evidence and model.ground is not None)
         rows.append(row)
         print(json.dumps(row), flush=True)

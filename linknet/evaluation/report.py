@@ -288,7 +288,8 @@ def pr_chart(curves: dict[str, tuple[np.ndarray, np.ndarray, float | None]], tit
     """
     plt = _pyplot()
 
-    fig, ax = plt.subplots(figsize=(5.5, 4.5))
+    many = len(curves) > 10  # the legend beside the axes, not over the curves
+    fig, ax = plt.subplots(figsize=(9.0 if many else 5.5, 4.5))
     methods = list(dict.fromkeys(name.split(" ", 1)[-1] for name in curves))
     colours = plt.get_cmap("tab10").colors
     for name, (p, r, ap) in curves.items():
@@ -301,7 +302,11 @@ def pr_chart(curves: dict[str, tuple[np.ndarray, np.ndarray, float | None]], tit
     ax.set_xlabel("recall")
     ax.set_ylabel("precision")
     ax.set_title(title)
-    ax.legend(fontsize=7)
+    if many:
+        ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0), ncol=2 if len(curves) > 16 else 1)
+        fig.tight_layout()
+    else:
+        ax.legend(fontsize=7)
     return _save_figure(fig, path)
 
 
