@@ -135,3 +135,16 @@ def test_disk_dilation_is_scipys_to_the_pixel(seed):
     mask[0, -1] = mask[-1, 0] = True  # ink on the border
     for radius in (1, 2, 5, 7, 12):
         assert np.array_equal(dilate_by_disk(mask, radius), ndimage.binary_dilation(mask, structure=disk(radius)))
+
+
+def test_holes_filled_is_scipys_fill_holes():
+    from linknet.vision.foreground import holes_filled
+
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        h, w = rng.integers(1, 30, 2)
+        mask = rng.random((h, w)) < rng.uniform(0.2, 0.8)
+        np.testing.assert_array_equal(holes_filled(mask), ndimage.binary_fill_holes(mask))
+    ring = np.zeros((9, 9), bool)
+    ring[2:7, 2:7], ring[3:6, 3:6] = True, False
+    assert holes_filled(ring)[4, 4] and not holes_filled(ring)[0, 0]

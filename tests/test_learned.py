@@ -169,3 +169,15 @@ def test_confidence_at_is_what_detect_reports(shape):
     xy, conf = hog.detect(grey, threshold=-1e9)
     assert len(xy) > 3
     assert np.allclose(hog.confidence_at(hog.votes(grey), xy), conf, atol=1e-5)
+
+
+def test_largest_logit_near_a_point_reads_the_square_of_cells_around_it():
+    from linknet.vision.learned import STRIDE, _max_near
+
+    m = torch.full((10, 12), -5.0)
+    m[2, 3], m[9, 11], m[5, 8] = 1.0, 2.0, 3.0
+    # radius 8 px = 2 cells: the point at cell (row 4, col 3) sees (2, 3); the one at (7, 11) sees
+    # (9, 11), not (5, 8), 3 columns away; a point past the map's edge reads its nearest cell's square
+    xy = np.array([[3, 4], [11, 7], [8, 5], [100, 100], [-20, -20]], float) * STRIDE
+    np.testing.assert_array_equal(_max_near(m, xy, 8.0), [1.0, 2.0, 3.0, 2.0, -5.0])
+    assert _max_near(m, np.zeros((0, 2)), 8.0).shape == (0,)

@@ -173,17 +173,19 @@ class LearnedJointDetector:
 
 
 def _max_near(m: Tensor, xy: np.ndarray, radius: float) -> np.ndarray:
-    """The largest value of the stride-4 map ``m`` within ``radius`` working pixels of each point."""
+    """The largest value of the stride-4 map ``m`` within ``radius`` working pixels of each point
+    (the square of cells within the radius of the point's cell, clipped to the map): one max
+    pooling of the map, read at the points' cells."""
     xy = np.asarray(xy, np.float64).reshape(-1, 2)
     if not len(xy):
         return np.zeros(0)
     h, w = m.shape
     r = max(1, int(round(radius / STRIDE)))
-    out = np.empty(len(xy))
-    for k, (x, y) in enumerate((xy + 0.5) / STRIDE):
-        c, rr = int(np.clip(round(x), 0, w - 1)), int(np.clip(round(y), 0, h - 1))
-        out[k] = float(m[max(0, rr - r): rr + r + 1, max(0, c - r): c + r + 1].max())
-    return out
+    pooled = F.max_pool2d(m[None, None], 2 * r + 1, stride=1, padding=r)[0, 0]  # pads with -inf
+    cells = np.rint((xy + 0.5) / STRIDE)
+    cols = np.clip(cells[:, 0], 0, w - 1).astype(np.int64)
+    rows = np.clip(cells[:, 1], 0, h - 1).astype(np.int64)
+    return pooled[torch.from_numpy(rows), torch.from_numpy(cols)].double().numpy()
 
 
 def _augment(rng: np.random.Generator, img: Tensor, pts: list[np.ndarray], crop: int):
