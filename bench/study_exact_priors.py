@@ -4,6 +4,7 @@
         [--body-priors ...] [--frame-priors ...] [--no-reference] [--max-nodes N] [--strongest K ...]
         [--evidence marginal|conditional] [--ground on|off] [--tracer-priors none 1.0 ...]
         [--joint-weights 1 0.5 ...] [--edge-weights 1 0.5 ...] [--ground-weights 1 ...]
+        [--pair-threshold T]
 
 Draws ``count`` new images of the split's *training* families (or sketchers) with a seed no
 training run uses, recognizes them with the shipped model of the split (its vision stages once
@@ -19,8 +20,10 @@ ground detector's evidence out (``optimizer.ground_evidence``); ``--tracer-prior
 ``optimizer.tracer_prior`` (``none``: no tracers). ``--joint-weights``, ``--edge-weights`` and
 ``--ground-weights`` add a grid of weights of each kind of evidence (every calibrated probability
 of the kind tempered, ``sigmoid(w * logit(p))``: the kind's log-odds scaled by ``w``; 1: as
-calibrated; the evidence is not independent, so a kind may count for less). The held-out subsets
-and the real drawings take no part.
+calibrated; the evidence is not independent, so a kind may count for less). ``--pair-threshold``:
+g2 keeps the pairs scored above this instead of above 0 (section 5.2.2's decision; more pairs
+reach the search, each at its calibrated probability). The held-out subsets and the real
+drawings take no part.
 """
 from __future__ import annotations
 
@@ -100,11 +103,21 @@ def main(argv=None) -> int:
     for kind in ("joint", "edge", "ground"):
         p.add_argument(f"--{kind}-weights", type=float, nargs="+", default=[1.0],
                        help=f"the grid's weights of the {kind}s' evidence")
+    p.add_argument("--pair-threshold", type=float, default=0.0, help="g2 keeps the pairs scored above this")
     p.add_argument("--max-nodes", type=int, default=exact.MAX_NODES, help="the exact search's node budget")
     p.add_argument("--strongest", type=int, nargs="+", default=list(exact.STRONGEST),
                    help="joint counts of the fallback searches (0: none)")
     args = p.parse_args(argv)
     exact.MAX_NODES = args.max_nodes
+    if args.pair_threshold != 0.0:  # every image's candidates, as the pipeline makes them, with more pairs
+        from linknet import pipeline
+        from linknet.vision.bodies import positive_connections
+
+        def kept(xy, conf, pairs, pair_conf, t=args.pair_threshold):
+            c = positive_connections(xy, conf, pairs, np.asarray(pair_conf, np.float64).reshape(-1) - t)
+            return replace(c, edge_confidence=c.edge_confidence + t)
+
+        pipeline.positive_connections = kept
     exact.STRONGEST = tuple(k for k in args.strongest if k > 0)
     model = load_model(args.checkpoint) if args.checkpoint else load_default_model(args.split)
     if args.evidence:
