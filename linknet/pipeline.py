@@ -66,7 +66,9 @@ from linknet.vision.joints import (
     window_pooling,
 )
 from linknet.vision.learned import (
+    FUSED_VARIANT,
     LEARNED_VARIANTS,
+    NET_VARIANT,
     FusedJointDetector,
     LearnedJointDetector,
     fit_fusion,
@@ -648,11 +650,11 @@ class SubsetDetectors:
 
     def joint_detector(self, joint_method: str):
         """The detector of joint method ``joint_method`` (a label)."""
-        if joint_method == "FUSED+FG" or joint_method == "NET+FG":
+        if joint_method in (v.label for v in LEARNED_VARIANTS):
             if self.learned is None:
                 raise LinknetError(f"joint method {joint_method} needs the pin network: these detectors were "
                                    "trained without it (learned.enabled: false)")
-            return self.learned if joint_method == "FUSED+FG" else self.learned.net
+            return self.learned if joint_method == FUSED_VARIANT.label else self.learned.net
         return self.joints
 
     def stages(self, config: Config, joint_method: str, body_method: str | None = None,
@@ -712,9 +714,9 @@ def train_subset_detectors(images: list[np.ndarray], labels: list, config: Confi
         return fold_detectors[key]
 
     def fold_detector(det, variant):  # a fold's CSVM as the variant detects with it
-        if variant.label == "FUSED+FG":
+        if variant == FUSED_VARIANT:
             return FusedJointDetector(det, fused.net, fused.weights, fused.floor)
-        return fused.net if variant.label == "NET+FG" else det
+        return fused.net if variant == NET_VARIANT else det
 
     bodies, calibrations = {}, {}
     features: dict = {}

@@ -70,7 +70,7 @@ from linknet.pipeline import (
 from linknet.structure.exact import ENGINES
 from linknet.vision.bodies import BODY_METHODS
 from linknet.vision.joints import JOINT_METHODS, joint_variants
-from linknet.vision.learned import LEARNED_VARIANTS, LearnedJointDetector
+from linknet.vision.learned import FUSED_VARIANT, LEARNED_VARIANTS, NET_VARIANT, LearnedJointDetector
 
 #: Joint detection methods of Tables 3 and 6 (Table 1's: each joint detector, with and without h1).
 JOINT_LABELS = tuple(v.label for v in joint_variants())
@@ -129,8 +129,8 @@ CONDITIONS = {
         _condition(7, "svm", "svm2", "graph"), _condition(8, "csvm", "svm2", "graph"),
         _condition(9, "csvm", "svm6", "graph"), _condition(10, "csvm", "svm7", "graph"),
         _condition(11, "svm", "svm4", "graph", "exact"), _condition(12, "csvm", "svm7", "graph", "exact"),
-        Condition(13, "FUSED+FG", BODY_METHODS["svm7"].label, "graph", "exact"),
-        Condition(14, "NET+FG", BODY_METHODS["svm7"].label, "graph", "exact"))
+        Condition(13, FUSED_VARIANT.label, BODY_METHODS["svm7"].label, "graph", "exact"),
+        Condition(14, NET_VARIANT.label, BODY_METHODS["svm7"].label, "graph", "exact"))
 }
 
 

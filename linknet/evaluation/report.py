@@ -26,6 +26,7 @@ from linknet.evaluation.protocol import (
 )
 from linknet.fileio import atomic_write_bytes, load_rgb
 from linknet.vision.joints import joint_variants
+from linknet.vision.learned import FUSED_VARIANT, NET_VARIANT
 from linknet.viz import draw_candidates, draw_linkage, side_by_side
 
 # The paper's published numbers (Eicholtz & Kara, Tables 3, 4, 6, 7; mAP rows and per subset).
@@ -50,7 +51,7 @@ BODY_COLUMNS = tuple(f"{jm} {bm}" for bm in BODY_LABELS for jm in BODY_JOINT_LAB
 #: The line of a body method's curve by its joints: solid with SVM+FG, dashed with the context
 #: classifiers (CSVM+FG), dash-dotted fused with the pin network, dotted the network alone.
 LINE_STYLES = {**{v.label: "--" if v.use_context else "-" for v in joint_variants()},
-               "FUSED+FG": "-.", "NET+FG": ":"}
+               FUSED_VARIANT.label: "-.", NET_VARIANT.label: ":"}
 PAPER_BODY_COLUMNS = tuple(f"{jm} {bm}" for bm in BODY_LABELS[:4] for jm in BODY_JOINT_LABELS)  # the paper's four
 #: Figures 17 and 20 are bar charts; the paper's text states these of their values.
 PAPER_OPTIMIZATION = {

@@ -37,8 +37,10 @@ TARGET_SIGMA = 1.0
 #: a candidate only the network proposed joins above this fused log-odds (``learned.floor``)
 FUSION_FLOOR = -2.0
 #: The learned joint methods of the split protocol, beside Table 1's (both with h1): the network
-#: alone (``NET+FG``) and fused with the CSVM (``FUSED+FG``, what the shipped models detect with).
-LEARNED_VARIANTS = (JointVariant("NET+FG", False, True), JointVariant("FUSED+FG", True, True))
+#: alone and fused with the CSVM (what the shipped models detect with).
+NET_VARIANT = JointVariant("NET+FG", False, True)
+FUSED_VARIANT = JointVariant("FUSED+FG", True, True)
+LEARNED_VARIANTS = (NET_VARIANT, FUSED_VARIANT)
 
 
 def _conv(cin: int, cout: int, stride: int = 1, dilation: int = 1) -> nn.Sequential:
