@@ -480,3 +480,27 @@ def test_pin_network_of_the_split_protocol_is_trained_once(tmp_path, monkeypatch
                                    "learned.width": 4, "data.cache_dir": str(tmp_path / "cache")})
     with pytest.raises(pytest.fail.Exception, match="trained again"):
         protocol.cached_pin_network(other)  # another config, another network
+
+
+def test_split_protocol_with_the_pin_network_end_to_end_and_resumed(tmp_path, monkeypatch):
+    """evaluate_split on a tiny textbook split with learned.enabled: the pin network trained once,
+    the held-out subset's detectors with the learned methods, condition 13's records; run again,
+    everything is read back (nothing trained) and the results are the same."""
+    from linknet.config import load_config
+    from linknet.evaluation import protocol
+
+    config = load_config(overrides={
+        "render.textbook_count": 20, "data.test_subsets": ["vector_loop"], "data.cache_dir": str(tmp_path / "data"),
+        "evaluate.train_images": 5, "joints.epochs": 10, "joints.negatives_per_image": 20,
+        "joints.hard_negative_rounds": 0, "joints.weight_holdout": 0.5, "bodies.folds": 2,
+        "learned.enabled": True, "learned.images": 2, "learned.epochs": 1, "learned.width": 4,
+        "optimizer.engine": "exact"})
+    results, records = protocol.evaluate_split("textbook", config, tmp_path / "out", (13,))
+    assert results["subsets"] == ["vector_loop"] and len(records) == 2
+    assert {"NET+FG", "FUSED+FG"} <= set(results["joint_ap"]) and "FUSED+FG SVM7" in results["body_ap"]
+    assert results["optimization"]["13"]["condition"].startswith("FUSED+FG / SVM7")
+    assert len(list((tmp_path / "data").glob("pinnet-*.pt"))) == 1
+    monkeypatch.setattr(protocol, "train_pin_network", lambda *a, **k: pytest.fail("network trained again"))
+    monkeypatch.setattr(protocol, "train_subset_detectors", lambda *a, **k: pytest.fail("detectors trained again"))
+    again, _ = protocol.evaluate_split("textbook", config, tmp_path / "out", (13,))
+    assert again["joint_ap"] == results["joint_ap"] and again["optimization"] == results["optimization"]
