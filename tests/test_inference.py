@@ -6,37 +6,25 @@ calibrated candidates). The truth must be the top solution.
 """
 import functools
 import tempfile
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from linknet.data.labels import Label
-from linknet.data.render import render
-from linknet.data.render.styles import sample_style
+from linknet.data.datasets import stick_diagram_sample
 from linknet.evaluation.metrics import match_radius, scoring_truth, solution_correct, solvable
 from linknet.fileio import save_image
 from linknet.interface.recognize import load_default_model, prepare_image
-from linknet.mechanics.generator import random_mechanism
 from linknet.pipeline import recognize_image
 
 
 @functools.cache
 def _recognized(family: str, seed: int, dashed_frame: bool = False):
-    tmp_path = Path(tempfile.mkdtemp(prefix="linknet-inference-"))
-    rng = np.random.default_rng([seed, 14])
-    mech = random_mechanism(rng, family=family, partial_prob=0.0, extra_point_prob=0.0)
-    style = sample_style("stick_diagram", rng)
-    if dashed_frame:  # the frame a dashed line between the pivots, and no ground symbols
-        style = replace(style, ground="none", frame_link_prob=1.0, frame_dash_prob=1.0)
-    drawn = render(mech, style, rng)
-    path = tmp_path / f"{family}_{seed}.png"
+    drawn, label = stick_diagram_sample(family, seed, dashed_frame)
+    path = Path(tempfile.mkdtemp(prefix="linknet-inference-")) / label.image
     save_image(path, drawn.image)
     rec = recognize_image(load_default_model("textbook"), prepare_image(path), seed=0)
-    label = Label(image=path.name, width=800, height=600, linkage=drawn.linkage,
-                  extra={"ground_ground_edges": [list(e) for e in drawn.ground_ground_edges]})
-    return rec, drawn, scoring_truth(label), match_radius(800, 600)
+    return rec, drawn, scoring_truth(label), match_radius(label.width, label.height)
 
 
 @pytest.mark.parametrize("seed", [1, 7])

@@ -20,6 +20,7 @@ import hashlib
 import json
 import os
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +32,7 @@ from linknet.data.render import randomized
 from linknet.data.labels import Label, write_label
 from linknet.errors import LinknetError
 from linknet.fileio import atomic_write_json, read_json, save_image
-from linknet.mechanics.generator import GENERATOR_VERSION, build
+from linknet.mechanics.generator import GENERATOR_VERSION, build, random_mechanism
 
 SPLITS = ("textbook", "sketch")
 # Bump when this module changes what a split contains (naming, seeding, the label fields).
@@ -83,6 +84,22 @@ def make_sample(split: str, index: int, subset: str, config: Config, seed: int):
     mech = build(g, rng)
     rendering = render.render(mech, subset, rng, g.width, g.height, scale=config.render.supersample)
     return rendering, mech
+
+
+def stick_diagram_sample(family: str, seed: int, dashed_frame: bool = False) -> tuple:
+    """One 800 x 600 image of the mechanism family ``family`` in the stick-diagram look, no
+    partial or extra points: ``(Rendering, Label)`` (the label's ``image`` a bare name). With
+    ``dashed_frame`` the frame is a dashed line between the pivots and no ground symbol is drawn.
+    The images of ``tests/test_inference.py`` and ``bench/study_inference_panel.py``."""
+    rng = np.random.default_rng([int(seed), 14])
+    mech = random_mechanism(rng, family=family, partial_prob=0.0, extra_point_prob=0.0)
+    style = render.sample_style("stick_diagram", rng)
+    if dashed_frame:
+        style = replace(style, ground="none", frame_link_prob=1.0, frame_dash_prob=1.0)
+    rendering = render.render(mech, style, rng)
+    label = Label(image=f"{family}_{seed}.png", width=800, height=600, linkage=rendering.linkage,
+                  extra={"ground_ground_edges": [list(e) for e in rendering.ground_ground_edges]})
+    return rendering, label
 
 
 def _label_extra(rendering, mech) -> dict:
