@@ -620,26 +620,28 @@ def out_of_fold_calibration(samples: PairSamples, labels: list, fold: np.ndarray
             feats = pair_features(samples.time[i], samples.distance[i], samples.joint_confidence[i], method,
                                   samples.through[i], samples.segment[i], samples.pair_net[i])
             scores[i] = detector.confidence(feats) if len(feats) else np.zeros(0)
-    joint_s, joint_t, pair_s, pair_t, pair_both = [], [], [], [], []
-    for i, label in enumerate(labels):
-        xy, conf = samples.joints[i], samples.joint_confidence[i]
-        positive = scores[i] > 0
-        keep = positive & samples.scored[i]
-        pair_s.append(scores[i][keep])
-        pair_t.append(samples.is_true[i][keep])
-        pairs = all_pairs(len(xy))
-        connected = np.zeros(len(xy), bool)
-        connected[pairs[positive].ravel()] = True
-        truth = scoring_truth(label)
-        radius = match_radius(label.width, label.height, match_fraction)
-        match = match_joints(xy, conf, truth.linkage.joints, radius, truth.ignore_xy)
-        use = connected & match.scored
-        joint_s.append(conf[use])
-        joint_t.append(match.is_tp[use])
-        true_joint = match.is_tp & match.scored
-        pair_both.append((true_joint[pairs[:, 0]] & true_joint[pairs[:, 1]])[keep] if len(pairs) else np.zeros(0, bool))
+    parts = [calibration_samples(samples.joints[i], samples.joint_confidence[i], all_pairs(len(samples.joints[i])),
+                                 scores[i], samples.is_true[i], samples.scored[i], label, match_fraction)
+             for i, label in enumerate(labels)]
     try:
-        return fit_calibration(np.concatenate(joint_s), np.concatenate(joint_t),
-                               np.concatenate(pair_s), np.concatenate(pair_t), np.concatenate(pair_both))
+        return fit_calibration(*(np.concatenate(column) for column in zip(*parts)))
     except ValueError:  # too few images for both classes: the search falls back to confidences
         return None
+
+
+def calibration_samples(xy: np.ndarray, conf: np.ndarray, pairs: np.ndarray, scores: np.ndarray,
+                        is_true: np.ndarray, scored: np.ndarray, label, match_fraction: float = MATCH_FRACTION):
+    """One image's samples of the Platt maps, as the structure search meets them: the pairs of
+    positive confidence (g2's decision) and the joints with at least one such pair (h2).
+    ``(joint confidences, joint truth, pair confidences, pair truth, pair of two true joints)``."""
+    positive = scores > 0
+    keep = positive & scored
+    connected = np.zeros(len(xy), bool)
+    connected[pairs[positive].ravel()] = True
+    truth = scoring_truth(label)
+    radius = match_radius(label.width, label.height, match_fraction)
+    match = match_joints(xy, conf, truth.linkage.joints, radius, truth.ignore_xy)
+    use = connected & match.scored
+    true_joint = match.is_tp & match.scored
+    both = (true_joint[pairs[:, 0]] & true_joint[pairs[:, 1]])[keep] if len(pairs) else np.zeros(0, bool)
+    return conf[use], match.is_tp[use], scores[keep], is_true[keep], both
