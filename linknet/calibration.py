@@ -83,43 +83,64 @@ class Calibration:
     fitted on and their expected calibration error there. ``pairs_given_joints``: g2's pair
     confidences mapped to the probability of a true edge *given that both joints are true*
     (fitted on the pairs of two true detections; the exact search's conditional score,
-    ``optimizer.edge_evidence: conditional``), or None."""
+    ``optimizer.edge_evidence: conditional``), or None. ``pairs_both_true``: g2's pair
+    confidences mapped to the probability that *both joints of the pair are true*, and
+    ``both_true_rate`` that share among the pairs it was fitted on: together the evidence a pair's
+    score gives about its joints (:meth:`joint_support`), or None (a checkpoint made before them)."""
 
     joints: Platt
     bodies: Platt
     stats: dict
     pairs_given_joints: Platt | None = None
+    pairs_both_true: Platt | None = None
+    both_true_rate: float | None = None
+
+    def joint_support(self, pair_scores) -> np.ndarray | None:
+        """``(M,)``: the log-likelihood ratio ``log P(s | both joints true) / P(s | not both)`` of
+        each pair's confidence ``s`` (Bayes: the map's log-odds less the prior log-odds of its
+        rate), or None without the map."""
+        if self.pairs_both_true is None or self.both_true_rate is None:
+            return None
+        rate = float(np.clip(self.both_true_rate, EPS, 1 - EPS))
+        return self.pairs_both_true.log_odds(pair_scores) - (np.log(rate) - np.log1p(-rate))
 
     def to_state(self) -> dict:
-        given = self.pairs_given_joints
+        given, both = self.pairs_given_joints, self.pairs_both_true
         return {"joints": self.joints.to_state(), "bodies": self.bodies.to_state(),
                 "pairs_given_joints": None if given is None else given.to_state(),
+                "pairs_both_true": None if both is None else both.to_state(),
+                "both_true_rate": None if self.both_true_rate is None else float(self.both_true_rate),
                 "stats": {k: float(v) for k, v in self.stats.items()}}
 
     @classmethod
     def from_state(cls, state: dict) -> "Calibration":
-        given = state.get("pairs_given_joints")
+        given, both, rate = state.get("pairs_given_joints"), state.get("pairs_both_true"), state.get("both_true_rate")
         return cls(Platt.from_state(state["joints"]), Platt.from_state(state["bodies"]),
-                   dict(state.get("stats", {})), None if given is None else Platt.from_state(given))
+                   dict(state.get("stats", {})), None if given is None else Platt.from_state(given),
+                   None if both is None else Platt.from_state(both), None if rate is None else float(rate))
 
 
 def fit_calibration(joint_scores, joint_truth, pair_scores, pair_truth, both_true=None) -> Calibration:
     """Platt maps of both detectors from their out-of-fold confidences and truth; with
     ``both_true`` (a mask of the pairs whose two joints are true detections, where it holds both
-    kinds of pair), also the map of a pair's confidence given its joints."""
+    kinds of pair), also the map of a pair's confidence given its joints, and the map of both its
+    joints being true with their share (where the mask holds both kinds)."""
     joints = Platt.fit(joint_scores, joint_truth)
     bodies = Platt.fit(pair_scores, pair_truth)
     stats = {"joint_samples": len(np.ravel(joint_scores)), "pair_samples": len(np.ravel(pair_scores)),
              "joint_ece": expected_calibration_error(joints(joint_scores), joint_truth),
              "pair_ece": expected_calibration_error(bodies(pair_scores), pair_truth)}
-    given = None
+    given, both_map, rate = None, None, None
     if both_true is not None:
         both = np.asarray(both_true, bool).reshape(-1)
         s, t = np.ravel(pair_scores)[both], np.asarray(pair_truth, bool).reshape(-1)[both]
         if t.any() and not t.all():
             given = Platt.fit(s, t)
             stats.update(given_samples=len(s), given_ece=expected_calibration_error(given(s), t))
-    return Calibration(joints, bodies, stats, given)
+        if both.any() and not both.all():
+            both_map, rate = Platt.fit(pair_scores, both), float(both.mean())
+            stats.update(both_true_ece=expected_calibration_error(both_map(pair_scores), both))
+    return Calibration(joints, bodies, stats, given, both_map, rate)
 
 
 def reliability(probability, truth, bins: int = 10) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

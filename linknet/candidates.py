@@ -31,7 +31,9 @@ class Candidates:
     or None: the edges drawn the way a frame link is (dashed, read from the image), which the
     exact search takes only as the frame, never as a moving link. ``edge_given_joints``
     ``(M,)`` or None: each edge's probability given that both its joints are true, for the exact
-    search's conditional score (``optimizer.edge_evidence: conditional``). ``ground_probability``
+    search's conditional score (``optimizer.edge_evidence: conditional``); ``edge_support``
+    ``(M,)`` or None: the nats each edge's score adds where both its joints are used (its evidence
+    that both are true, ``optimizer.pair_support``; with the conditional score). ``ground_probability``
     ``(N,)`` or None: each joint's probability of being a ground pivot, read from the ground
     symbols drawn around it (:mod:`linknet.vision.ground`), for the exact search's ground evidence.
     """
@@ -45,6 +47,7 @@ class Candidates:
     edge_frame: np.ndarray | None = None
     edge_given_joints: np.ndarray | None = None
     ground_probability: np.ndarray | None = None
+    edge_support: np.ndarray | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "joints", np.asarray(self.joints, np.float64).reshape(-1, 2))
@@ -76,6 +79,11 @@ class Candidates:
             if len(q) != len(self.edges) or np.any((q <= 0) | (q >= 1)):
                 raise ValueError("one conditional probability strictly between 0 and 1 per edge")
             object.__setattr__(self, "edge_given_joints", q)
+        if self.edge_support is not None:
+            r = np.asarray(self.edge_support, np.float64).reshape(-1)
+            if len(r) != len(self.edges) or not np.all(np.isfinite(r)):
+                raise ValueError("one finite support per edge")
+            object.__setattr__(self, "edge_support", r)
         if self.ground_probability is not None:
             g = np.asarray(self.ground_probability, np.float64).reshape(-1)
             if len(g) != len(self.joints) or np.any((g <= 0) | (g >= 1)):
@@ -102,8 +110,9 @@ class Candidates:
         frame = None if self.edge_frame is None else self.edge_frame[ok]
         given = None if self.edge_given_joints is None else self.edge_given_joints[ok]
         ground = None if self.ground_probability is None else self.ground_probability[keep]
+        support = None if self.edge_support is None else self.edge_support[ok]
         return Candidates(self.joints[keep], self.joint_confidence[keep], e, self.edge_confidence[ok], jp, ep, frame,
-                          given, ground)
+                          given, ground, support)
 
     def scaled(self, sx: float, sy: float) -> "Candidates":
         return replace(self, joints=self.joints * [sx, sy])

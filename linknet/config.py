@@ -196,6 +196,10 @@ class OptimizerConfig:
     # with the pairs of two used joints left out of every body paying log(1 - q)
     # (bench/study_conditional_evidence.py)
     edge_evidence: Literal["marginal", "conditional"] = "marginal"
+    # with the conditional score, this weight times each candidate edge's evidence that both its
+    # joints are true (the calibration's joint_support: log P(score | both true) / P(score | not),
+    # for every pair of two used joints); 0: none (bench/study_pair_support.py)
+    pair_support: float = 0.0
     # the exact engine reads the drawn ground symbols: each chosen pivot adds its log-odds of
     # being a ground pivot (the model's ground detector, linknet.vision.ground; none: no term)
     ground_evidence: bool = True

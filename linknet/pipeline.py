@@ -96,7 +96,7 @@ ADDED_KEYS = {"optimizer.edge_evidence": "marginal", "optimizer.ground_evidence"
               "bodies.verifier_images": 200, "bodies.verifier_epochs": 12, "bodies.verifier_width": 16,
               "bodies.verifier_negatives": 0.25, "bodies.verifier_train_negatives": 1.0,
               "bodies.verifier_fold_epochs": 0, "joints.scaled_kinds": [],
-              "optimizer.tracer_prior": None}
+              "optimizer.tracer_prior": None, "optimizer.pair_support": 0.0}
 
 
 @dataclass(eq=False)
@@ -277,7 +277,8 @@ def with_dashed_frames(cands: Candidates, grey: np.ndarray, dashed=None) -> Cand
                                   np.full(len(new), p)])
     frame = np.concatenate([marks, np.ones(len(new), bool)])
     return replace(cands, edges=edges[order], edge_confidence=confidence[order],
-                   edge_probability=probability[order], edge_frame=frame[order], edge_given_joints=None)
+                   edge_probability=probability[order], edge_frame=frame[order], edge_given_joints=None,
+                   edge_support=None)
 
 
 def drawn_evidence(stages, cands: Candidates, grey: np.ndarray, dashed=None) -> Candidates:
@@ -322,14 +323,21 @@ def with_given_joints(cands: Candidates, config: "OptimizerConfig", calibration:
     """The candidates with each edge's probability given its joints (``edge_given_joints``,
     the calibration's ``pairs_given_joints`` of g2's confidence; a pair drawn dashed at least
     :data:`DASHED_EDGE_PROBABILITY`) where ``optimizer.edge_evidence`` is ``conditional`` and
-    the model has that map (else as they are: the marginal score)."""
+    the model has that map (else as they are: the marginal score). With ``optimizer.pair_support``
+    above 0 and the model's map of both joints being true, also each edge's support for its
+    joints (``edge_support``: the weight times :meth:`Calibration.joint_support`; 0 for a pair
+    drawn dashed, whose g2 score says nothing of it)."""
     given = None if calibration is None else calibration.pairs_given_joints
     if config.edge_evidence != "conditional" or given is None or cands.edge_probability is None:
-        return replace(cands, edge_given_joints=None)
+        return replace(cands, edge_given_joints=None, edge_support=None)
     q = given(cands.edge_confidence)
+    support = calibration.joint_support(cands.edge_confidence) if config.pair_support > 0 else None
+    if support is not None:
+        support = config.pair_support * support
     if cands.edge_frame is not None:
         q = np.where(cands.edge_frame, np.maximum(q, DASHED_EDGE_PROBABILITY), q)
-    return replace(cands, edge_given_joints=q)
+        support = None if support is None else np.where(cands.edge_frame, 0.0, support)
+    return replace(cands, edge_given_joints=q, edge_support=support)
 
 
 def optimize_candidates(cands: Candidates, config: Config, seed: int = 0):

@@ -72,3 +72,25 @@ def test_a_pair_given_its_joints_has_its_own_map():
     assert fit_calibration(s, y, s, y).pairs_given_joints is None
     assert Calibration.from_state(fit_calibration(s, y, s, y).to_state()).pairs_given_joints is None
     assert fit_calibration(s, y, s, y | both, both).pairs_given_joints is None
+
+
+def test_a_pairs_score_is_evidence_about_its_joints():
+    # pairs of two true joints score higher than pairs holding a false one: the map of "both
+    # true" and its share give a log-likelihood ratio that grows with the score, recovers the
+    # generating one, and survives the checkpoint
+    rng = np.random.default_rng(5)
+    both = rng.random(20000) < 0.7
+    s = np.where(both, rng.normal(1.0, 1.0, len(both)), rng.normal(-1.0, 1.0, len(both)))
+    y = both & (rng.random(len(both)) < 0.8)
+    c = fit_calibration(s, y, s, y, both)
+    assert c.both_true_rate == pytest.approx(both.mean())
+    grid = np.array([-2.0, 0.0, 2.0])
+    # two unit normals at -1 and +1: log N(s; 1, 1) / N(s; -1, 1) = 2 s
+    assert c.joint_support(grid) == pytest.approx(2 * grid, abs=0.1)
+    back = Calibration.from_state(c.to_state())
+    assert back.pairs_both_true == c.pairs_both_true and back.both_true_rate == c.both_true_rate
+    # a checkpoint made before the map (or a fit without the mask): no support
+    state = c.to_state()
+    del state["pairs_both_true"], state["both_true_rate"]
+    assert Calibration.from_state(state).joint_support(grid) is None
+    assert fit_calibration(s, y, s, y).joint_support(grid) is None

@@ -178,6 +178,52 @@ def test_branch_and_bound_equals_brute_force_with_edges_given_their_joints(seed)
         assert h.log_posterior == pytest.approx(expected)
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_branch_and_bound_equals_brute_force_with_pair_support(seed):
+    rng = np.random.default_rng(30 + seed)
+    c = random_candidates([four_bar, watt_six_bar][seed % 2](), rng, 1 + seed % 2)
+    q = rng.uniform(0.05, 0.95, len(c.edges))
+    r = rng.uniform(-2.0, 3.0, len(c.edges))
+    fast = assert_brute_force_agrees(c, pair_given_joints=q, pair_support=r)
+    # every candidate edge between two used joints brings its support: log q + r in a body,
+    # min(0, log(1 - q) + r) left out
+    jo, _ = candidate_log_odds(c)
+    for h in fast:
+        used = np.zeros(c.num_joints, bool)
+        used[[j for body in h.bodies for j in body]] = True
+        both = used[c.edges[:, 0]] & used[c.edges[:, 1]]
+        moving = sum(body != h.frame for body in h.bodies)
+        left = both & ~h.edge_present
+        expected = (jo[used].sum() + (np.log(q) + r)[h.edge_present].sum()
+                    + np.minimum(0.0, np.log1p(-q) + r)[left].sum() - 1.5 * moving)
+        assert h.log_posterior == pytest.approx(expected)
+
+
+def test_confident_pairs_keep_a_weakly_seen_joint():
+    # a Watt six-bar whose two joints outside the inner four-bar are weak (p 0.35): scored by
+    # its edges given their joints, each edge in a body costs log q, so the six-bar's two bodies
+    # more (3 nats) and the weak joints sink it and the four-bar inside wins; with each pair's
+    # evidence that both its joints are true (optimizer.pair_support) the six-bar comes first
+    lk = watt_six_bar()
+    c, truth = calibrated(lk, np.random.default_rng(3), false_joints=1)
+    jp = c.joint_probability.copy()
+    degree = np.bincount(np.asarray(sorted(truth)).ravel(), minlength=c.num_joints)
+    jp[[j for j in range(c.num_joints) if degree[j] == 2][:2]] = 0.35
+    true_edge = np.array([tuple(e) in truth for e in c.edges.tolist()])
+    q = np.where(true_edge, 0.9, 0.2)
+    support = np.where(true_edge, 1.5, -1.0)
+    base = Candidates(c.joints, c.joint_confidence, c.edges, c.edge_confidence, jp, c.edge_probability, None, q)
+    conditional = OptimizerConfig(engine="exact", edge_evidence="conditional", pair_support=2.0)
+    top = exact_optimize(base, conditional).solutions[0]
+    assert candidate_edges(top) != truth and top.linkage.num_joints < lk.num_joints
+    supported = Candidates(c.joints, c.joint_confidence, c.edges, c.edge_confidence, jp, c.edge_probability, None, q,
+                           edge_support=support)
+    assert candidate_edges(exact_optimize(supported, conditional).solutions[0]) == truth
+    # the marginal score reads no support
+    assert candidate_edges(exact_optimize(supported, EXACT).solutions[0]) == candidate_edges(
+        exact_optimize(base, EXACT).solutions[0])
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_branch_and_bound_equals_brute_force_with_ground_evidence(seed):
     rng = np.random.default_rng(40 + seed)

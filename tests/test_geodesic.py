@@ -217,3 +217,17 @@ def test_segment_dashes_tell_a_dashed_line(ink):
     # the grid passes as dashes but for its strokes, every one of which crosses the line
     gaps, share, crossed = segment_dashes(grey, *segments["grid"])
     assert gaps >= 20 and 0.3 < share < 0.6 and crossed == 1.0
+
+
+def test_all_paths_of_a_search_read_at_once_as_one_by_one():
+    from linknet.vision.geodesic import _passes, _path_length, _paths_read
+
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        joints = rng.integers(0, 40, (int(rng.integers(2, 10)), 2))
+        paths = [np.cumsum(rng.integers(-1, 2, (int(rng.integers(1, 30)), 2)), axis=0) + rng.integers(0, 40, 2)
+                 for _ in range(int(rng.integers(1, 8)))]
+        radius = rng.uniform(0, 6)
+        lengths, through = _paths_read(paths, joints, radius)
+        assert lengths == pytest.approx([_path_length(p) for p in paths])
+        assert (through == np.stack([_passes(p, joints, radius) for p in paths])).all()

@@ -224,6 +224,17 @@ def test_edges_given_their_joints_where_the_config_asks():
     with pytest.raises(ValueError, match="conditional probability"):
         Candidates(c.joints, c.joint_confidence, c.edges, c.edge_confidence, c.joint_probability,
                    c.edge_probability, None, [0.5, 1.0])
+    # optimizer.pair_support: each edge's evidence for its joints, times the weight; none for the
+    # pair drawn dashed (g2 did not score it), nor at weight 0, nor in a model without the map
+    assert out.edge_support is None
+    both = Calibration(Platt(1.0, 0.0), Platt(1.0, 0.0), {}, Platt(2.0, 1.0), Platt(3.0, 0.5), 0.6)
+    supported = with_given_joints(c, OptimizerConfig(engine="exact", edge_evidence="conditional", pair_support=2.0),
+                                  both)
+    assert supported.edge_support == pytest.approx([2 * both.joint_support([0.5])[0], 0.0])
+    assert supported.subset([0, 1]).edge_support == pytest.approx(supported.edge_support[:1])
+    assert with_given_joints(c, conditional, both).edge_support is None
+    no_map = OptimizerConfig(engine="exact", edge_evidence="conditional", pair_support=2.0)
+    assert with_given_joints(c, no_map, cal).edge_support is None
 
 
 def test_evaluate_held_out_scores_a_model_on_the_split_test_subsets(tiny_model, tmp_path):

@@ -20,7 +20,12 @@ which the joints' terms count once): ``log q_e`` for each edge in a body, and ``
 for each candidate edge between two used joints that no body takes (the hypothesis has to
 explain that pair), in place of the edges' log-odds. The second term is paid as soon as a
 branch uses both joints of a pair (the used joints only grow), so the bound below stays a bound
-and cuts the branches that have paid too much.
+and cuts the branches that have paid too much. With ``optimizer.pair_support`` every candidate
+edge between two used joints also brings its score's evidence that both joints are true
+(``r_e``, :meth:`linknet.calibration.Calibration.joint_support` times the weight): an edge in a
+body ``log q_e + r_e``, a pair left out ``min(0, log(1 - q_e) + r_e)`` (kept a cost, so the bound
+stays one). Without it a weakly seen true joint brings its own log-odds alone, and its confident
+pairs nothing: the answer leaves it out.
 
 The hypotheses allowed (the constraints of the integer program over bodies that the issue
 describes, all enforced exactly):
@@ -185,13 +190,17 @@ class ExactSearch:
             must explain that pair's evidence), in place of the edges' own log-odds; see
             ``bench/study_conditional_evidence.py``. The second term is paid as soon as a
             branch uses both joints of a pair.
+        pair_support: ``(M,)`` or None: with ``pair_given_joints``, the nats each candidate
+            edge adds where both its joints are used (its evidence that both are true); a pair
+            left out keeps at most 0 of it (module docstring).
     """
 
     def __init__(self, candidates: Candidates, body_prior: float = 1.5, frame_prior: float = 0.0,
                  dof: int = 1, max_body_joints: int = 4, constraints: str = "graph",
                  max_bodies: int = 1000, max_nodes: int = 400_000, max_ground: int = 4,
                  held: Held | None = None, pair_given_joints: np.ndarray | None = None,
-                 ground_probability: np.ndarray | None = None, tracer_prior: float | None = None):
+                 ground_probability: np.ndarray | None = None, tracer_prior: float | None = None,
+                 pair_support: np.ndarray | None = None):
         self.candidates = candidates
         if tracer_prior is not None and tracer_prior < 0:
             raise ValueError(f"the tracer prior is a cost in nats (>= 0), got {tracer_prior}")
@@ -222,6 +231,12 @@ class ExactSearch:
             if len(q) != self.m:
                 raise ValueError("one conditional probability per candidate edge")
             self.edge_odds, self.pair_cost = np.log(q) - np.log1p(-q), np.log1p(-q)
+            if pair_support is not None:  # in a body log q + r, left out min(0, log(1 - q) + r)
+                r = np.asarray(pair_support, np.float64).reshape(-1)
+                if len(r) != self.m:
+                    raise ValueError("one support per candidate edge")
+                cost = np.minimum(0.0, self.pair_cost + r)
+                self.edge_odds, self.pair_cost = np.log(q) + r - cost, cost
         # each joint's candidate edges' costs, ``[(other joint, log(1 - q))]`` (empty: the marginal score)
         self.partners = [[] for _ in range(n)] if self.pair_cost.any() else []
         for (i, j), cost in zip(e.tolist(), self.pair_cost) if self.partners else ():
@@ -696,7 +711,8 @@ def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int 
         search = ExactSearch(candidates, config.body_prior, config.frame_prior, config.dof,
                              config.max_body_joints, config.constraints, max_nodes=MAX_NODES,
                              held=held, pair_given_joints=_given_joints(candidates, config),
-                             ground_probability=_ground(candidates, config), tracer_prior=config.tracer_prior)
+                             ground_probability=_ground(candidates, config), tracer_prior=config.tracer_prior,
+                             pair_support=_support(candidates, config))
         problem = StructureProblem(candidates, config.constraints, config.min_joint_distance)
         scored = [(hyp.log_posterior, hypothesis_solution(problem, hyp)) for hyp in search.solve(config.k_best)]
         extra.update(nodes=search.nodes, exhausted=search.exhausted)
@@ -744,6 +760,12 @@ def _given_joints(candidates: Candidates, config) -> np.ndarray | None:
     return candidates.edge_given_joints if config.edge_evidence == "conditional" else None
 
 
+def _support(candidates: Candidates, config) -> np.ndarray | None:
+    """Each edge's support for its joints where the conditional score has it
+    (:func:`linknet.pipeline.with_given_joints`, ``optimizer.pair_support``)."""
+    return candidates.edge_support if _given_joints(candidates, config) is not None else None
+
+
 def _ground(candidates: Candidates, config) -> np.ndarray | None:
     """The joints' probabilities of being ground pivots where ``optimizer.ground_evidence`` asks
     for them and the candidates have them (:func:`linknet.pipeline.with_ground`)."""
@@ -762,7 +784,8 @@ def _near_search(candidates: Candidates, config, held: Held, near) -> list[tuple
                  frozenset(index[j] for j in held.ground), frozenset(index[j] for j in held.not_ground if j in index))
     search = ExactSearch(sub, config.body_prior, config.frame_prior, config.dof, config.max_body_joints,
                          config.constraints, max_nodes=MAX_NODES, held=local, pair_given_joints=_given_joints(sub, config),
-                         ground_probability=_ground(sub, config), tracer_prior=config.tracer_prior)
+                         ground_probability=_ground(sub, config), tracer_prior=config.tracer_prior,
+                         pair_support=_support(sub, config))
     problem = StructureProblem(candidates, config.constraints, config.min_joint_distance)
     out = []
     for hyp in search.solve(config.k_best):

@@ -112,6 +112,35 @@ def _passes(path: np.ndarray, joints: np.ndarray, radius: float) -> np.ndarray:
     return near & np.all(np.linalg.norm(joints[:, None, :] - ends[None], axis=2) > 0, axis=1)
 
 
+def _paths_read(paths: list[np.ndarray], joints: np.ndarray | None = None, radius: float = 0.0
+                ) -> tuple[np.ndarray, np.ndarray | None]:
+    """:func:`_path_length` of each path and (with ``joints``) :func:`_passes` of each, ``(E,)``
+    and ``(E, K)``, for all the paths at once (the same values)."""
+    sizes = np.array([len(p) for p in paths], np.int64)
+    points = np.concatenate(paths).astype(np.float64) if len(paths) else np.zeros((0, 2))
+    which = np.repeat(np.arange(len(paths)), sizes)
+    steps = np.sqrt((np.diff(points, axis=0) ** 2).sum(axis=1)) if len(points) > 1 else np.zeros(0)
+    steps = np.where(which[1:] == which[:-1], steps, 0.0) if len(steps) else steps
+    lengths = np.bincount(which[1:], steps, minlength=len(paths)) if len(steps) else np.zeros(len(paths))
+    if joints is None:
+        return lengths, None
+    k = len(joints)
+    through = np.zeros((len(paths), k), bool)
+    if not len(points):
+        return lengths, through
+    first = np.cumsum(sizes) - sizes
+    start, end = points[first[which]], points[(first + sizes - 1)[which]]
+    inner = ((np.linalg.norm(points - start, axis=1) > radius) & (np.linalg.norm(points - end, axis=1) > radius)
+             & (sizes[which] >= 2))
+    if inner.any():
+        j = joints.astype(np.float64)
+        near = np.linalg.norm(points[inner][:, None, :] - j[None, :, :], axis=2) < radius  # (T, K)
+        np.logical_or.at(through, which[inner], near)
+    ends = np.stack([points[first], points[first + sizes - 1]], axis=1)  # (E, 2, 2)
+    off_ends = np.all(np.linalg.norm(joints[None, :, None, :] - ends[:, None, :, :], axis=3) > 0, axis=2)
+    return lengths, through & off_ends & (sizes >= 2)[:, None]
+
+
 def _single_source(mcp: MCP_Geometric, start, ends: np.ndarray, joints: np.ndarray | None = None,
                    radius: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Geodesic time and minimum-time path length from ``start`` to every pixel of ``ends``,
@@ -119,8 +148,7 @@ def _single_source(mcp: MCP_Geometric, start, ends: np.ndarray, joints: np.ndarr
     costs, _ = mcp.find_costs([tuple(start)], [tuple(e) for e in ends], find_all_ends=True)
     times = costs[ends[:, 0], ends[:, 1]]
     paths = [np.asarray(mcp.traceback(tuple(e)), np.int64).reshape(-1, 2) for e in ends]
-    lengths = np.array([_path_length(p) for p in paths])
-    through = None if joints is None else np.stack([_passes(p, joints, radius) for p in paths])
+    lengths, through = _paths_read(paths, joints, radius)
     return times, lengths, through
 
 
