@@ -160,42 +160,26 @@ def test_branch_and_bound_equals_brute_force_with_drawn_frame_links(seed):
 
 
 @pytest.mark.parametrize("seed", range(3))
-def test_branch_and_bound_equals_brute_force_with_edges_given_their_joints(seed):
+@pytest.mark.parametrize("support", [False, True])
+def test_branch_and_bound_equals_brute_force_with_edges_given_their_joints(seed, support):
     rng = np.random.default_rng(20 + seed)
     c = random_candidates([four_bar, watt_six_bar][seed % 2](), rng, 1 + seed % 2)
     q = rng.uniform(0.05, 0.95, len(c.edges))
-    fast = assert_brute_force_agrees(c, pair_given_joints=q)
+    r = rng.uniform(-2.0, 3.0, len(c.edges)) if support else np.zeros(len(c.edges))
+    fast = assert_brute_force_agrees(c, pair_given_joints=q, pair_support=r if support else None)
     # the score: used joints' log-odds, log q of each edge in a body, log(1 - q) of each
-    # candidate edge between two used joints left out, the priors
+    # candidate edge between two used joints left out, the priors; with each pair's support r
+    # (optimizer.pair_support) log q + r in a body and min(0, log(1 - q) + r) left out
     jo, _ = candidate_log_odds(c)
     for h in fast:
         used = np.zeros(c.num_joints, bool)
         used[[j for body in h.bodies for j in body]] = True
         both = used[c.edges[:, 0]] & used[c.edges[:, 1]]
         moving = sum(body != h.frame for body in h.bodies)
-        expected = (jo[used].sum() + np.log(q[h.edge_present]).sum() + np.log1p(-q[both & ~h.edge_present]).sum()
+        left = np.log1p(-q) + r
+        left = np.minimum(0.0, left) if support else left
+        expected = (jo[used].sum() + (np.log(q) + r)[h.edge_present].sum() + left[both & ~h.edge_present].sum()
                     - 1.5 * moving)
-        assert h.log_posterior == pytest.approx(expected)
-
-
-@pytest.mark.parametrize("seed", range(3))
-def test_branch_and_bound_equals_brute_force_with_pair_support(seed):
-    rng = np.random.default_rng(30 + seed)
-    c = random_candidates([four_bar, watt_six_bar][seed % 2](), rng, 1 + seed % 2)
-    q = rng.uniform(0.05, 0.95, len(c.edges))
-    r = rng.uniform(-2.0, 3.0, len(c.edges))
-    fast = assert_brute_force_agrees(c, pair_given_joints=q, pair_support=r)
-    # every candidate edge between two used joints brings its support: log q + r in a body,
-    # min(0, log(1 - q) + r) left out
-    jo, _ = candidate_log_odds(c)
-    for h in fast:
-        used = np.zeros(c.num_joints, bool)
-        used[[j for body in h.bodies for j in body]] = True
-        both = used[c.edges[:, 0]] & used[c.edges[:, 1]]
-        moving = sum(body != h.frame for body in h.bodies)
-        left = both & ~h.edge_present
-        expected = (jo[used].sum() + (np.log(q) + r)[h.edge_present].sum()
-                    + np.minimum(0.0, np.log1p(-q) + r)[left].sum() - 1.5 * moving)
         assert h.log_posterior == pytest.approx(expected)
 
 
