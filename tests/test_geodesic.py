@@ -229,5 +229,5 @@ def test_all_paths_of_a_search_read_at_once_as_one_by_one():
                  for _ in range(int(rng.integers(1, 8)))]
         radius = rng.uniform(0, 6)
         lengths, through = _paths_read(paths, joints, radius)
-        assert lengths == pytest.approx([_path_length(p) for p in paths])
+        assert lengths.tolist() == [_path_length(p) for p in paths]  # the same bits
         assert (through == np.stack([_passes(p, joints, radius) for p in paths])).all()

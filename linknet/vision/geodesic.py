@@ -119,16 +119,16 @@ def _paths_read(paths: list[np.ndarray], joints: np.ndarray | None = None, radiu
     sizes = np.array([len(p) for p in paths], np.int64)
     points = np.concatenate(paths).astype(np.float64) if len(paths) else np.zeros((0, 2))
     which = np.repeat(np.arange(len(paths)), sizes)
+    first = np.cumsum(sizes) - sizes
     steps = np.sqrt((np.diff(points, axis=0) ** 2).sum(axis=1)) if len(points) > 1 else np.zeros(0)
-    steps = np.where(which[1:] == which[:-1], steps, 0.0) if len(steps) else steps
-    lengths = np.bincount(which[1:], steps, minlength=len(paths)) if len(steps) else np.zeros(len(paths))
+    # each path's steps summed on their own, as _path_length sums them (the same bits)
+    lengths = np.array([steps[a:a + n - 1].sum() if n > 1 else 0.0 for a, n in zip(first, sizes)])
     if joints is None:
         return lengths, None
     k = len(joints)
     through = np.zeros((len(paths), k), bool)
     if not len(points):
         return lengths, through
-    first = np.cumsum(sizes) - sizes
     start, end = points[first[which]], points[(first + sizes - 1)[which]]
     inner = ((np.linalg.norm(points - start, axis=1) > radius) & (np.linalg.norm(points - end, axis=1) > radius)
              & (sizes[which] >= 2))
