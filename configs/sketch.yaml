@@ -32,6 +32,10 @@ optimizer:
   # each edge's evidence given both its joints (chosen on new images of the training sketchers:
   # python bench/study_conditional_evidence.py sketch; the textbook families lose by it)
   edge_evidence: conditional
+  # and every pair of two used joints brings its score's evidence that both are true, twice
+  # (chosen on two selection sets of new images of the training sketchers: python
+  # bench/study_pair_support.py sketch; docs/studies.md 2026-12-24, afternoon)
+  pair_support: 2.0
 train:
   out: runs/sketch
   checkpoint: linknet/models/sketch.pt
