@@ -8,7 +8,7 @@ from bench.bench_optimize import noisy_candidates
 
 from linknet.candidates import Candidates, Solution
 from linknet.config import OptimizerConfig
-from linknet.structure.exact import ExactSearch, Held, candidate_log_odds, exact_optimize
+from linknet.structure.exact import TERMS, ExactSearch, Held, candidate_log_odds, exact_optimize
 from linknet.structure.optimize import candidate_edges, optimize
 
 EXACT = OptimizerConfig(engine="exact")
@@ -129,9 +129,20 @@ def random_candidates(lk, rng, false_joints):
                       rng.uniform(0.05, 0.95, c.num_joints), rng.uniform(0.05, 0.95, len(c.edges)))
 
 
+def assert_terms_sum_to_the_score(search: ExactSearch, hyps) -> None:
+    """Each answer's score parts (ExactSearch.terms), weighed as the score weighs them, are its
+    log posterior (what the exact engine's extra["terms"] hands a re-ranking)."""
+    w = search.weights()
+    for h in hyps:
+        terms = search.terms(h)
+        assert sum(w[k] * terms[k] for k in TERMS) == pytest.approx(h.log_posterior, abs=1e-9)
+
+
 def assert_brute_force_agrees(c, **options):
     """The search's five best on ``c`` are brute force's, scores and edge sets; returns them."""
-    fast = ExactSearch(c, **options).solve(5)
+    search = ExactSearch(c, **options)
+    fast = search.solve(5)
+    assert_terms_sum_to_the_score(search, fast)
     slow = brute_force(ExactSearch(c, **options), 5)
     assert [h.log_posterior for h in fast] == pytest.approx([h.log_posterior for h in slow])
     assert [h.edge_present.tolist() for h in fast] == [h.edge_present.tolist() for h in slow]
@@ -457,7 +468,9 @@ def test_branch_and_bound_equals_brute_force_with_tracers(seed):
     pg = rng.uniform(0.02, 0.98, c.num_joints) if seed >= 3 else None
     for prior in (0.5, 2.0):
         options = dict(tracer_prior=prior, pair_given_joints=q, ground_probability=pg)
-        fast = ExactSearch(c, **options).solve(5)
+        search = ExactSearch(c, **options)
+        fast = search.solve(5)
+        assert_terms_sum_to_the_score(search, fast)
         slow = brute_force(ExactSearch(c, **options), 5)
         assert fast and [h.log_posterior for h in fast] == pytest.approx([h.log_posterior for h in slow])
         assert (sorted((round(h.log_posterior, 6), h.edge_present.tolist()) for h in fast)

@@ -111,6 +111,10 @@ if TYPE_CHECKING:
 TIE = 1e-9
 # the most tracers (coupler points drawn like pins) one hypothesis marks (ExactSearch's tracer_prior)
 MAX_TRACERS = 2
+# the parts of a hypothesis' score (ExactSearch.terms), those its log posterior sums as they are
+# first, then the priors' counts, then parts it does not weigh
+SCORE_TERMS = ("joints", "edges", "pairs_out", "support_in", "support_out", "ground")
+TERMS = SCORE_TERMS + ("moving", "frame", "tracers", "plates", "pivots", "weak_joints", "pairs_out_count")
 # the search's budget of nodes; see exact_optimize
 MAX_NODES = 60_000
 # where the budget runs out before any valid mechanism, the search runs again on the 6 and on
@@ -226,17 +230,20 @@ class ExactSearch:
         # log(1 - q), which every pair of two used joints pays as soon as a branch uses both
         # (_pairs_cost; so a body's edges bring log q and the pairs left out log(1 - q))
         self.pair_cost = np.zeros(self.m)
+        # the score's parts per edge (terms): in a body, left out of the bodies, the support
+        self.edge_base, self.pair_base, self.support = self.edge_odds.copy(), np.zeros(self.m), np.zeros(self.m)
         if pair_given_joints is not None:
             q = np.clip(np.asarray(pair_given_joints, np.float64).reshape(-1), 1e-4, 1 - 1e-4)
             if len(q) != self.m:
                 raise ValueError("one conditional probability per candidate edge")
             self.edge_odds, self.pair_cost = np.log(q) - np.log1p(-q), np.log1p(-q)
+            self.edge_base, self.pair_base = np.log(q), np.log1p(-q)
             if pair_support is not None:  # in a body log q + r, left out min(0, log(1 - q) + r)
                 r = np.asarray(pair_support, np.float64).reshape(-1)
                 if len(r) != self.m:
                     raise ValueError("one support per candidate edge")
                 cost = np.minimum(0.0, self.pair_cost + r)
-                self.edge_odds, self.pair_cost = np.log(q) + r - cost, cost
+                self.edge_odds, self.pair_cost, self.support = np.log(q) + r - cost, cost, r
         # each joint's candidate edges' costs, ``[(other joint, log(1 - q))]`` (empty: the marginal score)
         self.partners = [[] for _ in range(n)] if self.pair_cost.any() else []
         for (i, j), cost in zip(e.tolist(), self.pair_cost) if self.partners else ():
@@ -348,6 +355,41 @@ class ExactSearch:
         self.joint_odds_array = self.joint_odds
         self.joint_odds = [float(v) for v in self.joint_odds]
         self._hold(held or Held())
+
+    def terms(self, hyp: Hypothesis) -> dict[str, float]:
+        """The parts of ``hyp``'s score, in :data:`TERMS`' order: its log posterior is
+        ``joints + edges + pairs_out + support_in + support_out + ground`` less the priors
+        (``moving`` bodies, ``frame``, ``tracers`` times theirs); the rest are counts and parts
+        the score does not weigh (``plates``, ``pivots``, ``weak_joints``: the used joints'
+        negative log-odds, ``pairs_out_count``). A tracer's joint and its plate's edges count
+        as the search counts them: used."""
+        present = hyp.edge_present.copy()
+        for t, rest in hyp.tracers:
+            for v in rest:
+                present[self.edge_index[_pair(t, v)]] = True
+        moving = [body for body in hyp.bodies if body != hyp.frame]
+        used = sorted({j for body in hyp.bodies for j in body} | {t for t, _ in hyp.tracers})
+        both = np.zeros(self.m, bool)
+        if used:
+            inside = np.zeros(self.n, bool)
+            inside[used] = True
+            both = inside[self.candidates.edges[:, 0]] & inside[self.candidates.edges[:, 1]]
+        out = both & ~present
+        odds = np.asarray(self.joint_odds, np.float64)[used]
+        full = np.minimum(0.0, self.pair_base + self.support)
+        return {
+            "joints": float(odds.sum()), "edges": float(self.edge_base[present].sum()),
+            "pairs_out": float(self.pair_base[out].sum()), "support_in": float(self.support[present].sum()),
+            "support_out": float((full - self.pair_base)[out].sum()),
+            "ground": float(self.ground_log_odds[list(hyp.ground)].sum()),
+            "moving": float(len(moving)), "frame": float(hyp.frame is not None), "tracers": float(len(hyp.tracers)),
+            "plates": float(sum(len(body) >= 3 for body in moving)), "pivots": float(len(hyp.ground)),
+            "weak_joints": float(np.minimum(0.0, odds).sum()), "pairs_out_count": float(out.sum()),
+        }
+
+    def weights(self) -> dict[str, float]:
+        """The score's weight of each of :meth:`terms`: its log posterior is their dot product."""
+        return score_weights(self.body_prior, self.frame_prior, self.tracer_prior)
 
     def _hold(self, held: Held) -> None:
         """Where each held joint and edge is closed (its last body), to cut a branch there."""
@@ -658,6 +700,12 @@ class ExactSearch:
                           float(score + self.ground_log_odds[list(pivots)].sum()))
 
 
+def score_weights(body_prior: float, frame_prior: float, tracer_prior: float | None) -> dict[str, float]:
+    """The weight of each of :data:`TERMS` in the log posterior of the search with these priors."""
+    return {**dict.fromkeys(TERMS, 0.0), **dict.fromkeys(SCORE_TERMS, 1.0), "moving": -float(body_prior),
+            "frame": -float(frame_prior), "tracers": -float(tracer_prior or 0.0)}
+
+
 def _largest(values: list[tuple[float, int]], joints: int, count: int) -> float:
     """The sum of the first ``count`` of ``values`` ``[(value, joint)]`` (best first) whose joint
     is in ``joints`` (a bit mask)."""
@@ -706,7 +754,7 @@ def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int 
     t0 = time.perf_counter()
     held = held or Held()
     solutions: list[Solution] = []
-    extra: dict = {"log_posterior": [], "nodes": 0, "exhausted": False}
+    extra: dict = {"log_posterior": [], "terms": [], "nodes": 0, "exhausted": False}
     if candidates.num_joints >= 2 and len(candidates.edges):
         search = ExactSearch(candidates, config.body_prior, config.frame_prior, config.dof,
                              config.max_body_joints, config.constraints, max_nodes=MAX_NODES,
@@ -714,34 +762,33 @@ def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int 
                              ground_probability=_ground(candidates, config), tracer_prior=config.tracer_prior,
                              pair_support=_support(candidates, config))
         problem = StructureProblem(candidates, config.constraints, config.min_joint_distance)
-        scored = [(hyp.log_posterior, hypothesis_solution(problem, hyp)) for hyp in search.solve(config.k_best)]
+        scored = [(hyp.log_posterior, hypothesis_solution(problem, hyp), search.terms(hyp))
+                  for hyp in search.solve(config.k_best)]
         extra.update(nodes=search.nodes, exhausted=search.exhausted)
         if search.exhausted and near is not None:
             local = _near_search(candidates, config, held, near)
-            seen = {candidate_edges(sol) for _, sol in scored}
-            fresh = [(lp, sol) for lp, sol in local if candidate_edges(sol) not in seen]
+            seen = {candidate_edges(sol) for _, sol, _ in scored}
+            fresh = [t for t in local if candidate_edges(t[1]) not in seen]
             scored = sorted(scored + fresh, key=lambda t: -t[0])[:config.k_best]
-            extra["near"] = sum(any(sol is f for _, f in fresh) for _, sol in scored)
-        for lp, sol in scored:
-            solutions.append(sol)
-            extra["log_posterior"].append(lp)
-        if len(solutions) < config.k_best and search.exhausted:
+            extra["near"] = sum(any(sol is f[1] for f in fresh) for _, sol, _ in scored)
+        if len(scored) < config.k_best and search.exhausted:
             # the budget ran out before k valid mechanisms: the searches on the most probable
             # joints alone, their answers merged with those found by log posterior (each may run
             # out too, and then its answers are not the best it holds), then the paper's search
             order = np.argsort(-search.joint_odds_array, kind="stable")
-            merged: dict = {candidate_edges(sol): (lp, sol) for lp, sol in scored}
+            merged: dict = {candidate_edges(t[1]): t for t in scored}
             found = len(merged)
             for size in STRONGEST:
-                for lp, sol in _near_search(candidates, config, held, order[:size]):
-                    key = candidate_edges(sol)
-                    if key not in merged or lp > merged[key][0] + TIE:
-                        merged[key] = (lp, sol)
+                for t in _near_search(candidates, config, held, order[:size]):
+                    key = candidate_edges(t[1])
+                    if key not in merged or t[0] > merged[key][0] + TIE:
+                        merged[key] = t
             scored = sorted(merged.values(), key=lambda t: -t[0])[:config.k_best]
-            solutions = [sol for _, sol in scored]
-            extra["log_posterior"] = [lp for lp, _ in scored]
             if len(merged) > found:
                 extra["fallback"] = "strongest"
+        solutions = [sol for _, sol, _ in scored]
+        extra["log_posterior"] = [lp for lp, _, _ in scored]
+        extra["terms"] = [terms for _, _, terms in scored]
         if not solutions and search.exhausted:
             fallback = optimize(candidates, replace(config, engine=FALLBACK_ENGINE), seed)
             solutions = [h for h in (held_solution(s, held) for s in fallback.solutions) if h is not None]
@@ -772,9 +819,9 @@ def _ground(candidates: Candidates, config) -> np.ndarray | None:
     return candidates.ground_probability if config.ground_evidence else None
 
 
-def _near_search(candidates: Candidates, config, held: Held, near) -> list[tuple[float, Solution]]:
+def _near_search(candidates: Candidates, config, held: Held, near) -> list[tuple[float, Solution, dict]]:
     """The exact search on the candidates restricted to the joints ``near`` and the held ones:
-    ``(log posterior, solution in the full candidates' indices)``, best first."""
+    ``(log posterior, solution in the full candidates' indices, its terms)``, best first."""
     keep = sorted({int(j) for j in near} | set(held.joints) | set(held.ground) | {v for e in held.edges for v in e})
     index = {c: k for k, c in enumerate(keep)}
     sub = candidates.subset(keep)
@@ -793,7 +840,7 @@ def _near_search(candidates: Candidates, config, held: Held, near) -> list[tuple
         present = np.array([tuple(e) in edges for e in candidates.edges.tolist()], bool)
         tracers = tuple((keep[t], tuple(keep[v] for v in rest)) for t, rest in hyp.tracers)
         solution = edge_solution(problem, present, tuple(keep[g] for g in hyp.ground), True)
-        out.append((hyp.log_posterior, with_tracers(solution, tracers, candidates.joints)))
+        out.append((hyp.log_posterior, with_tracers(solution, tracers, candidates.joints), search.terms(hyp)))
     return out
 
 
