@@ -113,11 +113,11 @@ def judge(rows, names, w) -> dict:
     recs = []
     for r in rows:
         result = r["result"]
-        X = features(r, names)
-        if len(X) == len(result.solutions) and len(X):
-            order = np.argsort(-(X @ w), kind="stable")[:5]
-            result = replace(result, solutions=tuple(result.solutions[i] for i in order),
-                             extra={**result.extra, "log_posterior": [float((X @ w)[i]) for i in order]})
+        terms = result.extra.get("terms") or []
+        if len(terms) == len(result.solutions) and terms:  # as the engine re-ranks (optimizer.rerank)
+            order, sums = exact.rerank_order(terms, dict(zip(names, w)))
+            result = replace(result, solutions=tuple(result.solutions[i] for i in order[:5]),
+                             extra={**result.extra, "log_posterior": sums[:5]})
         else:
             result = replace(result, solutions=result.solutions[:5])
         recs.append(optimization_record(r["cands"], result, r["truth"], r["radius"]))
@@ -135,6 +135,7 @@ def fit_main(args) -> int:
     w0 = np.array([fit_rows[0]["weights0"][n] for n in names])
     w = fit(fit_rows, names, w0, args.l2)
     print(json.dumps({"weights": dict(zip(names, np.round(w, 3).tolist()))}))
+    print("optimizer:\n  rerank: {" + ", ".join(f"{n}: {v:.3f}" for n, v in zip(names, w)) + "}")
     for f, rows in {"fit": fit_rows, **judged}.items():
         print(json.dumps({"set": f, "score": "as it is", **judge(rows, names, w0)}))
         print(json.dumps({"set": f, "score": "fitted", **judge(rows, names, w)}))

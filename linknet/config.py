@@ -23,7 +23,7 @@ from linknet.errors import LinknetError
 from linknet.evaluation.metrics import MATCH_FRACTION
 from linknet.fileio import atomic_write_bytes
 from linknet.registry import choice
-from linknet.structure.exact import ENGINES  # registers the exact engine
+from linknet.structure.exact import ENGINES, ScoreTerm  # registers the exact engine
 from linknet.structure.optimize import GROUND_RULES, ORDERING_RULES
 from linknet.vision.bodies import BODY_METHODS
 from linknet.vision.joints import JOINT_METHODS
@@ -207,6 +207,12 @@ class OptimizerConfig:
     # pin, on one body: not a joint of the answer) for this many nats, rather than ground it;
     # null: no tracers, every free end is a ground pivot
     tracer_prior: float | None = None
+    # the exact engine's answers re-ranked: its rerank_pool best by the score above, then ordered
+    # by the sum of these weights times each answer's score parts (linknet.structure.exact.TERMS;
+    # a part not named weighs 0), fitted on new images of the training subsets (python
+    # bench/study_ranker.py fit); empty: the score's own order
+    rerank: dict[ScoreTerm, float] = field(default_factory=dict)
+    rerank_pool: int = 30
 
 
 @dataclass(frozen=True)
@@ -273,6 +279,11 @@ def _convert(value: Any, hint: Any, where: str, source: str) -> Any:
         if value not in args:
             raise LinknetError(f"key '{where}' must be one of {', '.join(map(repr, args))}, got {value!r}", source)
         return value
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise LinknetError(f"key '{where}' must be a mapping, got {value!r}", source)
+        return {_convert(k, args[0], where, source): _convert(v, args[1], f"{where}.{k}", source)
+                for k, v in value.items()}
     if origin is tuple:
         if not isinstance(value, (list, tuple)):
             raise LinknetError(f"key '{where}' must be a list, got {value!r}", source)

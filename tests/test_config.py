@@ -31,6 +31,9 @@ def test_unknown_section_is_named(tmp_path):
     ("joints:\n  foreground: 1\n", "joints.foreground"),
     ("bodies:\n  method: svm9\n", "bodies.method"),
     ("joints:\n  context_scales: 2\n", "joints.context_scales"),
+    ("optimizer:\n  rerank: [1, 2]\n", "optimizer.rerank' must be a mapping"),
+    ("optimizer:\n  rerank: {joint: 0.5}\n", "optimizer.rerank' must be one of 'joints'"),
+    ("optimizer:\n  rerank: {joints: high}\n", "optimizer.rerank.joints' must be a number"),
 ])
 def test_wrong_type_is_named(tmp_path, text, key):
     p = tmp_path / "c.yaml"
@@ -67,3 +70,11 @@ def test_method_fields_are_registry_choices():
 
     cfg = load_config(overrides={"joints.method": "csvm", "bodies.method": "svm7"})
     assert JOINT_METHODS[cfg.joints.method].use_context and BODY_METHODS[cfg.bodies.method].quadratic
+
+
+def test_rerank_weights_name_the_score_parts(tmp_path):
+    p = tmp_path / "c.yaml"
+    p.write_text("optimizer:\n  rerank: {joints: 0.5, moving: -1}\n")
+    cfg = load_config(p)
+    assert cfg.optimizer.rerank == {"joints": 0.5, "moving": -1.0}
+    assert load_config(save_config(tmp_path / "resolved.yaml", cfg)) == cfg

@@ -1,4 +1,5 @@
 import itertools
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -8,7 +9,14 @@ from bench.bench_optimize import noisy_candidates
 
 from linknet.candidates import Candidates, Solution
 from linknet.config import OptimizerConfig
-from linknet.structure.exact import TERMS, ExactSearch, Held, candidate_log_odds, exact_optimize
+from linknet.structure.exact import (
+    TERMS,
+    ExactSearch,
+    Held,
+    candidate_log_odds,
+    exact_optimize,
+    score_weights,
+)
 from linknet.structure.optimize import candidate_edges, optimize
 
 EXACT = OptimizerConfig(engine="exact")
@@ -434,6 +442,30 @@ def test_the_evaluation_records_the_answers_log_posteriors():
     assert scores == sorted(scores, reverse=True) and scores[0] == round(res.extra["log_posterior"][0], 4)
     nsga = optimize(c, OptimizerConfig(runs=1, generations=5), seed=0)
     assert "log_posterior" not in optimization_record(c, nsga, Truth(lk), 20.0)  # no such score
+
+
+def test_the_score_s_own_weights_rerank_as_the_score_ranks():
+    c = random_candidates(watt_six_bar(), np.random.default_rng(3), false_joints=2)
+    plain = exact_optimize(c, EXACT)
+    same = exact_optimize(c, replace(EXACT, rerank=score_weights(EXACT.body_prior, EXACT.frame_prior, None),
+                                     rerank_pool=20))
+    assert [candidate_edges(s) for s in same.solutions] == [candidate_edges(s) for s in plain.solutions]
+    assert same.extra["rerank"] == pytest.approx(plain.extra["log_posterior"])
+    assert same.extra["log_posterior"] == plain.extra["log_posterior"]
+
+
+def test_a_reranking_orders_the_pool_by_its_weights():
+    c = random_candidates(watt_six_bar(), np.random.default_rng(4), false_joints=2)
+    pool = exact_optimize(c, replace(EXACT, k_best=30))
+    most = max(t["moving"] for t in pool.extra["terms"])
+    res = exact_optimize(c, replace(EXACT, rerank={"moving": 1.0}, rerank_pool=30))  # more bodies first
+    keys = [candidate_edges(s) for s in pool.solutions]
+    first = next(k for k, t in zip(keys, pool.extra["terms"]) if t["moving"] == most)  # ties: the score's order
+    assert len(res.solutions) == 5 and candidate_edges(res.solutions[0]) == first
+    assert res.extra["rerank"] == sorted(res.extra["rerank"], reverse=True)
+    assert [t["moving"] for t in res.extra["terms"]] == res.extra["rerank"]
+    assert all(candidate_edges(s) in keys for s in res.solutions)
+    assert pool.extra["terms"][0]["moving"] < most  # the order did change
 
 
 def _with_coupler_point(lk, rng, false_joints: int | None = 1):

@@ -81,7 +81,7 @@ import operator
 import sys
 import time
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal, get_args
 
 import networkx as nx
 import numpy as np
@@ -113,8 +113,10 @@ TIE = 1e-9
 MAX_TRACERS = 2
 # the parts of a hypothesis' score (ExactSearch.terms), those its log posterior sums as they are
 # first, then the priors' counts, then parts it does not weigh
-SCORE_TERMS = ("joints", "edges", "pairs_out", "support_in", "support_out", "ground")
-TERMS = SCORE_TERMS + ("moving", "frame", "tracers", "plates", "pivots", "weak_joints", "pairs_out_count")
+ScoreTerm = Literal["joints", "edges", "pairs_out", "support_in", "support_out", "ground", "moving",
+                   "frame", "tracers", "plates", "pivots", "weak_joints", "pairs_out_count"]
+TERMS: tuple[str, ...] = get_args(ScoreTerm)
+SCORE_TERMS = TERMS[:6]
 # the search's budget of nodes; see exact_optimize
 MAX_NODES = 60_000
 # where the budget runs out before any valid mechanism, the search runs again on the 6 and on
@@ -706,6 +708,15 @@ def score_weights(body_prior: float, frame_prior: float, tracer_prior: float | N
             "frame": -float(frame_prior), "tracers": -float(tracer_prior or 0.0)}
 
 
+def rerank_order(terms: list[dict[str, float]], weights: dict[str, float]) -> tuple[list[int], list[float]]:
+    """The answers whose score parts are ``terms`` (best first by the score) ordered by the sum of
+    ``weights`` times their parts (a part not named weighs 0; ties keep the score's order): the
+    order and each one's sum, in that order (``optimizer.rerank``)."""
+    sums = [sum(weights.get(k, 0.0) * t[k] for k in TERMS) for t in terms]
+    order = sorted(range(len(terms)), key=lambda i: -sums[i])
+    return order, [sums[i] for i in order]
+
+
 def _largest(values: list[tuple[float, int]], joints: int, count: int) -> float:
     """The sum of the first ``count`` of ``values`` ``[(value, joint)]`` (best first) whose joint
     is in ``joints`` (a bit mask)."""
@@ -750,6 +761,11 @@ def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int 
     joints, and the answers of both are merged by log posterior (one formula: only the used
     candidates count, so the scores compare); only where neither finds a valid mechanism do the
     fallbacks above answer. ``extra["near"]`` counts the answers that came from the restricted search.
+
+    ``config.rerank``: the search finds its ``rerank_pool`` best (at least ``k_best``), which are
+    then ordered by the weighted sum of their score parts (:meth:`ExactSearch.terms`, the weights
+    fitted by ``bench/study_ranker.py fit``; ``extra["rerank"]`` holds the sums), and the first
+    ``k_best`` kept; ``extra["log_posterior"]`` still holds the search's own scores.
     """
     t0 = time.perf_counter()
     held = held or Held()
@@ -762,16 +778,17 @@ def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int 
                              ground_probability=_ground(candidates, config), tracer_prior=config.tracer_prior,
                              pair_support=_support(candidates, config))
         problem = StructureProblem(candidates, config.constraints, config.min_joint_distance)
+        pool = max(config.k_best, config.rerank_pool) if config.rerank else config.k_best
         scored = [(hyp.log_posterior, hypothesis_solution(problem, hyp), search.terms(hyp))
-                  for hyp in search.solve(config.k_best)]
+                  for hyp in search.solve(pool)]
         extra.update(nodes=search.nodes, exhausted=search.exhausted)
         if search.exhausted and near is not None:
             local = _near_search(candidates, config, held, near)
             seen = {candidate_edges(sol) for _, sol, _ in scored}
             fresh = [t for t in local if candidate_edges(t[1]) not in seen]
-            scored = sorted(scored + fresh, key=lambda t: -t[0])[:config.k_best]
+            scored = sorted(scored + fresh, key=lambda t: -t[0])[:pool]
             extra["near"] = sum(any(sol is f[1] for f in fresh) for _, sol, _ in scored)
-        if len(scored) < config.k_best and search.exhausted:
+        if len(scored) < pool and search.exhausted:
             # the budget ran out before k valid mechanisms: the searches on the most probable
             # joints alone, their answers merged with those found by log posterior (each may run
             # out too, and then its answers are not the best it holds), then the paper's search
@@ -783,9 +800,13 @@ def exact_optimize(candidates: Candidates, config: "OptimizerConfig", seed: int 
                     key = candidate_edges(t[1])
                     if key not in merged or t[0] > merged[key][0] + TIE:
                         merged[key] = t
-            scored = sorted(merged.values(), key=lambda t: -t[0])[:config.k_best]
+            scored = sorted(merged.values(), key=lambda t: -t[0])[:pool]
             if len(merged) > found:
                 extra["fallback"] = "strongest"
+        if config.rerank:
+            order, ranks = rerank_order([terms for _, _, terms in scored], config.rerank)
+            scored = [scored[i] for i in order[:config.k_best]]
+            extra["rerank"] = ranks[:config.k_best]
         solutions = [sol for _, sol, _ in scored]
         extra["log_posterior"] = [lp for lp, _, _ in scored]
         extra["terms"] = [terms for _, _, terms in scored]
