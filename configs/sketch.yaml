@@ -36,6 +36,17 @@ optimizer:
   # (chosen on two selection sets of new images of the training sketchers: python
   # bench/study_pair_support.py sketch; docs/studies.md 2026-12-24, afternoon)
   pair_support: 2.0
+  # a free end of a plate may be a tracer (a coupler point drawn like a pin) for 1.5 nats, and
+  # the search's 30 best answers are re-ranked by weights of their score's parts fitted on three
+  # sets of new images of the training sketchers (seeds 777, 779, 901: 264 images, 195
+  # solvable; first answers 142 -> 154, user effort 0.16 -> 0.13, each set judged by weights
+  # fitted on the other two); refit by python bench/study_ranker.py (docs/studies.md
+  # 2026-12-24, evening)
+  tracer_prior: 1.5
+  rerank: {joints: 0.606, edges: 0.540, pairs_out: 0.891, support_in: 0.380, support_out: 0.302,
+           ground: 0.761, moving: -1.031, frame: 0.353, tracers: -1.805, plates: 0.670,
+           pivots: 0.163, weak_joints: -0.731, pairs_out_count: 0.380}
+  rerank_pool: 30
 train:
   out: runs/sketch
   checkpoint: linknet/models/sketch.pt
