@@ -4,7 +4,7 @@ subsets, and judged on others.
     python bench/study_ranker.py collect DATA [DATA ...] --style S --out FILE.pkl [--k 30]
         [--tracer-prior NATS|none] [--checkpoint MODEL.pt] [--workers 2]
     python bench/study_ranker.py fit FIT.pkl [FIT.pkl ...] --judge SEL.pkl [SEL.pkl ...]
-        [--features joints edges ...] [--l2 1.0]
+        [--features joints edges ...] [--l2 5.0]
 
 ``collect`` runs the model's vision stages and the exact search (its ``k`` best answers) on every
 image of the labelled folders ``DATA`` (new images of the training subsets: ``linknet generate
@@ -50,7 +50,7 @@ _MODEL = {}
 
 def _setup(style: str, checkpoint: str | None, k: int, tracer_prior: str | None):
     model = load_model(checkpoint) if checkpoint else load_default_model(style)
-    config = replace(model.config.optimizer, engine="exact", k_best=k)
+    config = replace(model.config.optimizer, engine="exact", k_best=k, rerank={})  # the score's own order
     if tracer_prior is not None:
         config = replace(config, tracer_prior=None if tracer_prior == "none" else float(tracer_prior))
     _MODEL["model"], _MODEL["config"] = model, config
@@ -157,7 +157,7 @@ def main(argv=None) -> int:
     f.add_argument("fit", nargs="+")
     f.add_argument("--judge", nargs="+", default=[])
     f.add_argument("--features", nargs="+", default=list(exact.TERMS))
-    f.add_argument("--l2", type=float, default=1.0)
+    f.add_argument("--l2", type=float, default=5.0)
     args = p.parse_args(argv)
     return collect(args) if args.cmd == "collect" else fit_main(args)
 
