@@ -39,7 +39,7 @@ optimizer:
   # a free end of a plate may be a tracer (a coupler point drawn like a pin) for 1.5 nats, and
   # the search's 30 best answers are re-ranked by weights of their score's parts fitted on three
   # sets of new images of the training sketchers (seeds 777, 779, 901: 264 images, 195
-  # solvable; first answers 142 -> 154, user effort 0.16 -> 0.13, each set judged by weights
+  # solvable; first answers 142 -> 154, top 5 167 -> 179, each set judged by weights
   # fitted on the other two); refit by python bench/study_ranker.py (docs/studies.md
   # 2026-12-24, evening)
   tracer_prior: 1.5
