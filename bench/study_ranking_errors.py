@@ -12,7 +12,8 @@ the truth scores higher the search missed it ("search"), else the score prefers 
 ("score"). Each wrong top answer is told apart from the truth by what it adds or leaves out:
 false joints used, true joints left out, false edges taken, true edges left out, each with its
 calibrated probability, and the two answers' terms in nats. The held-out subsets and the real
-drawings take no part.
+drawings take no part. A model's re-ranking (``optimizer.rerank``) is set aside: the answers are
+in the score's own order.
 """
 from __future__ import annotations
 
@@ -76,7 +77,8 @@ def main(argv=None) -> int:
     p.add_argument("--json", default=None, help="one JSON line per wrong top answer")
     args = p.parse_args(argv)
     model = load_model(args.checkpoint) if args.checkpoint else load_default_model(args.style)
-    config = replace(model.config.optimizer, engine="exact")
+    # the score's own order: where the score loses (a model's optimizer.rerank set aside)
+    config = replace(model.config.optimizer, engine="exact", rerank={})
     rows, kinds = [], Counter()
     counts = Counter()
     for sample in tqdm(load_dataset(args.data), desc="images", unit="image"):
