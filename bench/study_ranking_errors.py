@@ -4,7 +4,7 @@
         [--json OUT.jsonl]
 
 For every solvable image of the labelled folder ``DATA`` (new images of the training subsets:
-``linknet generate --seed 777`` with the held-out subsets' images removed) whose top answer is
+``linknet generate --seed 777``; the held-out subsets' images are left out) whose top answer is
 wrong, the truth's own log posterior is found by the same search held to the truth (the
 candidates restricted to the true joints' matches, every true edge held present and the true
 pivots held ground; the best correct answer of its 20) and set beside the top answer's: where
@@ -30,6 +30,7 @@ from tqdm import tqdm
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from linknet.data.datasets import split_subsets  # noqa: E402
 from linknet.data.labels import load_dataset  # noqa: E402
 from linknet.evaluation.metrics import match_radius, scoring_truth, solution_correct, solvable  # noqa: E402
 from linknet.interface.recognize import load_default_model  # noqa: E402
@@ -81,7 +82,9 @@ def main(argv=None) -> int:
     config = replace(model.config.optimizer, engine="exact", rerank={})
     rows, kinds = [], Counter()
     counts = Counter()
-    for sample in tqdm(load_dataset(args.data), desc="images", unit="image"):
+    _, held_out = split_subsets(args.style)  # never the held-out subsets' images
+    samples = [s for s in load_dataset(args.data) if s.label.subset not in held_out]
+    for sample in tqdm(samples, desc="images", unit="image"):
         label = sample.label
         prep = prepare_image(sample.image_path)
         cands = candidates_to_input(candidates(model, prep.grey), prep)
