@@ -120,6 +120,8 @@ class LearnedConfig:
     crop: int = 192                  # training patches, in network-input pixels (twice in working pixels)
     # a candidate only the network proposed joins above this fused log-odds (bench/study_fusion_fit.py)
     floor: float = -2.0
+    # weigh the straight strokes ending at a candidate in the fusion (linknet.vision.junctions)
+    strokes: bool = False
 
 
 @dataclass(frozen=True)

@@ -97,7 +97,7 @@ ADDED_KEYS = {"optimizer.edge_evidence": "marginal", "optimizer.ground_evidence"
               "bodies.verifier_negatives": 0.25, "bodies.verifier_train_negatives": 1.0,
               "bodies.verifier_fold_epochs": 0, "joints.scaled_kinds": [],
               "optimizer.tracer_prior": None, "optimizer.pair_support": 0.0,
-              "optimizer.rerank": {}, "optimizer.rerank_pool": 30}
+              "optimizer.rerank": {}, "optimizer.rerank_pool": 30, "learned.strokes": False}
 
 
 @dataclass(eq=False)
@@ -572,7 +572,8 @@ def fuse_joints(joints: JointDetector, net: LearnedJointDetector, images: list[n
         mask = foreground_mask(grey, **stages.foreground) if stages.foreground is not None else None
         return fused.parts(grey, mask, stages.use_context, stages.proposal_threshold)
 
-    weights, stats = fit_fusion(joints, net, images, labels, parts, config.evaluate.match_radius, progress)
+    weights, stats = fit_fusion(joints, net, images, labels, parts, config.evaluate.match_radius, progress,
+                                config.learned.strokes)
     fused = FusedJointDetector(joints, net, weights, config.learned.floor)
     fused.training = {**stats, "net": dict(net.training)}
     return fused

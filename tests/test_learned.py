@@ -133,7 +133,7 @@ def test_fusion_merges_the_two_candidate_sets():
     assert len(strict.detect(grey, threshold=-1e9)[0]) == len(hxy)
 
 
-def test_fusion_fit_trusts_the_informative_detector():
+def test_fusion_fit_trusts_the_informative_detector(tmp_path):
     cfg, hog, net = _hog_and_net()
     images, labels = _discs(np.random.default_rng(3), 6)
     trained = train_learned_detector(images, labels, epochs=20, crop=64, batch=6, lr=5e-3, width=8, seed=0)
@@ -141,6 +141,13 @@ def test_fusion_fit_trusts_the_informative_detector():
     assert stats["true"] > 0 and stats["candidates"] > stats["true"]
     # the untrained HOG detector's scores carry nothing; the network's logits do
     assert weights[1] > 0 and weights[1] > abs(weights[0])
+    # with the strokes ending at each candidate a fourth weight (learned.strokes), kept by the checkpoint
+    four, _ = fit_fusion(hog, trained, images, labels, lambda f, g: f.parts(g, threshold=-1e9), 0.05, strokes=True)
+    assert len(four) == 4 and four[1] > 0
+    model = Model(cfg, FusedJointDetector(hog, trained, four), BodyDetector("svm4", np.ones(4), 0.0))
+    again = load_model(save_model(model, tmp_path / "m.pt"))
+    assert again.joints.weights == four and again.joints.uses_strokes
+    assert np.allclose(again.joints.detect(images[0], threshold=-1e9)[1], model.joints.detect(images[0], threshold=-1e9)[1])
 
 
 def test_a_fused_model_round_trips_through_its_checkpoint(tmp_path):

@@ -36,6 +36,8 @@ INPUT_SCALE = 0.5
 TARGET_SIGMA = 1.0
 #: a candidate only the network proposed joins above this fused log-odds (``learned.floor``)
 FUSION_FLOOR = -2.0
+#: Strokes ending at a candidate counted by the fusion's fourth feature.
+MAX_STROKE_ENDS = 4
 #: The learned joint methods of the split protocol, beside Table 1's (both with h1): the network
 #: alone and fused with the CSVM (what the shipped models detect with).
 NET_VARIANT = JointVariant("NET+FG", False, True)
@@ -276,7 +278,11 @@ class FusedJointDetector:
     join with the HOG confidence of a window centred on them. Where the network's peak is off a
     HOG candidate, the candidate reads the largest logit within half the radius. ``floor``: a
     candidate the HOG detector did not propose joins only with a fused score above it (so the
-    network adds the pins it is sure of, not a cloud of weak ones)."""
+    network adds the pins it is sure of, not a cloud of weak ones).
+
+    ``weights`` of four: ``(hog, net, bias, ends)``, the last on the number of the drawing's
+    straight strokes that end at the candidate (:func:`~linknet.vision.junctions.stroke_counts`,
+    at most :data:`MAX_STROKE_ENDS`): pins are where bars end, whatever the glyph."""
 
     def __init__(self, hog, net: LearnedJointDetector, weights=(1.0, 1.0, 0.0), floor: float = FUSION_FLOOR):
         self.hog, self.net = hog, net
@@ -309,9 +315,19 @@ class FusedJointDetector:
         proposed = np.arange(len(xy)) < len(hxy)
         return xy, hog, self.net.logits_at(maps, xy), proposed
 
-    def score(self, hog: np.ndarray, net: np.ndarray) -> np.ndarray:
-        a, b, c = self.weights
-        return a * np.asarray(hog) + b * np.asarray(net) + c
+    @property
+    def uses_strokes(self) -> bool:
+        """Whether the fusion weighs the strokes ending at a candidate (a fourth weight)."""
+        return len(self.weights) == 4
+
+    def score(self, hog: np.ndarray, net: np.ndarray, ends: np.ndarray | None = None) -> np.ndarray:
+        """The fused log-odds; ``ends``: :func:`stroke_ends` of the candidates (needed where
+        :attr:`uses_strokes`)."""
+        a, b, c = self.weights[:3]
+        out = a * np.asarray(hog) + b * np.asarray(net) + c
+        if self.uses_strokes:
+            out = out + self.weights[3] * np.asarray(ends, np.float64)
+        return out
 
     @torch.no_grad()
     def detect(self, grey: np.ndarray, mask: np.ndarray | None = None, use_context: bool | None = None,
@@ -319,7 +335,7 @@ class FusedJointDetector:
         """As :meth:`linknet.vision.joints.JointDetector.detect`: ``(xy (K, 2), fused log-odds
         (K,))``, most confident first."""
         xy, hog, net, proposed = self.parts(grey, mask, use_context, threshold)
-        conf = self.score(hog, net)
+        conf = self.score(hog, net, stroke_ends(grey, xy) if self.uses_strokes else None)
         keep = proposed | (conf > self.floor)
         xy, conf = xy[keep], conf[keep]
         order = np.argsort(-conf, kind="stable")
@@ -336,12 +352,22 @@ class FusedJointDetector:
         return det
 
 
+def stroke_ends(grey: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """How many of the drawing's straight strokes end at each candidate ``xy (K, 2)``, at most
+    :data:`MAX_STROKE_ENDS` (:func:`~linknet.vision.junctions.stroke_counts`)."""
+    from linknet.vision.junctions import stroke_counts
+
+    return np.minimum(stroke_counts(grey, xy)[1], MAX_STROKE_ENDS).astype(np.float64)
+
+
 def fit_fusion(hog, net: LearnedJointDetector, images: list[np.ndarray], labels: list, parts,
-               match_fraction: float, progress: bool = False) -> tuple[tuple[float, float, float], dict]:
+               match_fraction: float, progress: bool = False, strokes: bool = False) -> tuple[tuple[float, ...], dict]:
     """The fusion's logistic ``(hog_weight, net_weight, bias)`` on the merged candidates of
     labelled working-scale images (a candidate is true where it matches a true joint within the
     match radius; those by a tracer point are left out), and what the fit measured.
-    ``parts(fused, grey)``: :meth:`FusedJointDetector.parts` as the caller's stages call it."""
+    ``parts(fused, grey)``: :meth:`FusedJointDetector.parts` as the caller's stages call it.
+    ``strokes``: also weigh the strokes ending at each candidate (:func:`stroke_ends`; the
+    weights are then ``(hog, net, bias, ends)``)."""
     from tqdm import tqdm
 
     from linknet.evaluation.metrics import match_joints, match_radius
@@ -354,9 +380,11 @@ def fit_fusion(hog, net: LearnedJointDetector, images: list[np.ndarray], labels:
         m = match_joints(xy, h + n, lab.linkage.joints, match_radius(*grey.shape[::-1], match_fraction),
                          np.asarray(lab.extra_points, np.float64).reshape(-1, 2))
         keep = np.asarray(m.scored, bool)
-        feats.append(np.column_stack([h, n])[keep])
+        cols = [h, n] + ([stroke_ends(grey, xy)] if strokes else [])
+        feats.append(np.column_stack(cols)[keep])
         truth.append(np.asarray(m.is_tp, bool)[keep])
     x = torch.as_tensor(np.concatenate(feats))
     y = torch.as_tensor(np.concatenate(truth), dtype=x.dtype)
     w, b = fit_logistic(x, y, l2=1e-3)
-    return (float(w[0]), float(w[1]), float(b)), {"candidates": int(len(y)), "true": int(y.sum())}
+    weights = (float(w[0]), float(w[1]), float(b)) + ((float(w[2]),) if strokes else ())
+    return weights, {"candidates": int(len(y)), "true": int(y.sum())}
