@@ -13,6 +13,9 @@ learned:
   # Past the paper (issue 15): a small network's pin heat map, trained on 1000 images of the
   # randomized family (never this split's), fused with g1's candidates (linknet.vision.learned)
   enabled: true
+  # and the straight strokes ending at each candidate (linknet.vision.junctions; chosen on new
+  # images of the training families, docs/studies.md 2026-12-25)
+  strokes: true
 foreground:
   fill_holes: false
 bodies:
