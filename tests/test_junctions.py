@@ -2,7 +2,8 @@
 import numpy as np
 from skimage.draw import line_aa
 
-from linknet.vision.junctions import stroke_counts, straight_strokes
+from linknet.vision import junctions
+from linknet.vision.junctions import straight_strokes
 from linknet.vision.learned import MAX_STROKE_ENDS, FusedJointDetector, stroke_ends
 
 
@@ -16,7 +17,7 @@ def _bars(segments, shape=(600, 800), width=2):
     return grey
 
 
-def test_strokes_are_found_whole_and_counted_where_they_end_or_run_through():
+def test_strokes_are_found_whole_and_counted_where_they_end():
     # a V whose two bars end at (400, 300), and an X of two bars crossing at (200, 400)
     grey = _bars([((400, 300), (250, 100)), ((400, 300), (650, 150)),
                   ((100, 300), (300, 500)), ((100, 500), (300, 300))])
@@ -24,10 +25,10 @@ def test_strokes_are_found_whole_and_counted_where_they_end_or_run_through():
     assert len(strokes) == 4
     for _, d, lo, hi in strokes:
         assert abs(np.hypot(*d) - 1) < 1e-9 and hi - lo > 200  # each bar one stroke, end to end
-    through, ending = stroke_counts(grey, np.array([[400, 300], [200, 400], [325, 200], [600, 50]]), strokes)
+    ending = junctions.stroke_ends(grey, np.array([[400, 300], [200, 400], [325, 200], [600, 50]]), strokes)
     assert list(ending) == [2, 0, 0, 0]   # the V's apex; not the crossing, a bar's middle, paper
-    assert list(through) == [0, 2, 1, 0]  # the crossing's two bars run on through it
-    assert stroke_counts(np.ones((60, 80), np.float32), np.zeros((3, 2)))[1].tolist() == [0, 0, 0]
+    assert list(junctions.stroke_ends(grey, np.array([[250, 100], [100, 300]]), strokes)) == [1, 1]  # bar ends
+    assert junctions.stroke_ends(np.ones((60, 80), np.float32), np.zeros((3, 2))).tolist() == [0, 0, 0]
 
 
 def test_a_fusion_of_four_weights_adds_the_strokes_ending_at_each_candidate():

@@ -1,11 +1,11 @@
-"""Where the drawing's straight strokes end and run through: evidence for a pin, whatever its glyph.
+"""Where the drawing's straight strokes end: evidence for a pin, whatever its glyph.
 
 A pin is where bars end or meet: a ring's centre, an arrowhead's tip, a bare corner. A template
 learns what a pin glyph looks like; the strokes say where bars end, in any style.
 :func:`straight_strokes` finds the straight strokes once (probabilistic Hough lines on the ink's
-skeleton, merged into lines) and :func:`stroke_counts` counts, at each candidate, the strokes
-that end there and those that run on through it (a crossing, a bar's middle). The fused joint
-detector can weigh the first (``learned.strokes``, :class:`~linknet.vision.learned.FusedJointDetector`).
+skeleton, merged into lines) and :func:`stroke_ends` counts the strokes that end at each
+candidate (a crossing's or a bar's middle has none). The fused joint detector can weigh the count
+(``learned.strokes``, :class:`~linknet.vision.learned.FusedJointDetector`).
 """
 from __future__ import annotations
 
@@ -64,25 +64,21 @@ def straight_strokes(grey: np.ndarray, min_length: float = 24.0, gap: float = 3.
     return out
 
 
-def stroke_counts(grey: np.ndarray, xy: np.ndarray, strokes=None, beside: float = 3.0, margin: float = 10.0,
-                  end: float = 14.0) -> tuple[np.ndarray, np.ndarray]:
-    """For each point ``xy (K, 2)``: how many straight strokes run on through it (the stroke's
-    line within ``beside`` px, at least ``margin`` px of it on both sides: a crossing or a bar's
-    middle) and how many end at it (the line within ``beside`` px, an end within ``end`` px),
-    sizes at 800 x 600. Returns ``(through (K,), ending (K,))``."""
+def stroke_ends(grey: np.ndarray, xy: np.ndarray, strokes=None, beside: float = 3.0, end: float = 14.0) -> np.ndarray:
+    """How many straight strokes end at each point ``xy (K, 2)``: the stroke's line within
+    ``beside`` px of the point, one of its ends within ``end`` px (sizes at 800 x 600).
+    ``strokes``: :func:`straight_strokes` of ``grey`` (found here where None). Returns ``(K,)``."""
     xy = np.asarray(xy, np.float64).reshape(-1, 2)
     scale = math.hypot(*grey.shape) / REFERENCE_DIAGONAL
     strokes = straight_strokes(grey) if strokes is None else strokes
     if not strokes or not len(xy):
-        return np.zeros(len(xy), int), np.zeros(len(xy), int)
+        return np.zeros(len(xy), int)
     c = np.array([s[0] for s in strokes])
     d = np.array([s[1] for s in strokes])
     lo = np.array([s[2] for s in strokes])
     hi = np.array([s[3] for s in strokes])
     rel = xy[:, None, :] - c[None]  # (K, S, 2)
     t = (rel * d[None]).sum(-1)
-    perp = np.abs(rel[..., 0] * d[None, :, 1] - rel[..., 1] * d[None, :, 0])
-    near = perp <= beside * scale
-    through = near & (t >= lo + margin * scale) & (t <= hi - margin * scale)
+    near = np.abs(rel[..., 0] * d[None, :, 1] - rel[..., 1] * d[None, :, 0]) <= beside * scale
     ending = near & ((np.abs(t - lo) <= end * scale) | (np.abs(t - hi) <= end * scale))
-    return through.sum(1), ending.sum(1)
+    return ending.sum(1)

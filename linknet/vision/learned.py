@@ -25,6 +25,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from linknet.vision import junctions
 from linknet.vision.foreground import filter_by_mask
 from linknet.vision.joints import JointVariant, non_maximum_suppression
 
@@ -281,7 +282,7 @@ class FusedJointDetector:
     network adds the pins it is sure of, not a cloud of weak ones).
 
     ``weights`` of four: ``(hog, net, bias, ends)``, the last on the number of the drawing's
-    straight strokes that end at the candidate (:func:`~linknet.vision.junctions.stroke_counts`,
+    straight strokes that end at the candidate (:func:`~linknet.vision.junctions.stroke_ends`,
     at most :data:`MAX_STROKE_ENDS`): pins are where bars end, whatever the glyph."""
 
     def __init__(self, hog, net: LearnedJointDetector, weights=(1.0, 1.0, 0.0), floor: float = FUSION_FLOOR):
@@ -354,10 +355,8 @@ class FusedJointDetector:
 
 def stroke_ends(grey: np.ndarray, xy: np.ndarray) -> np.ndarray:
     """How many of the drawing's straight strokes end at each candidate ``xy (K, 2)``, at most
-    :data:`MAX_STROKE_ENDS` (:func:`~linknet.vision.junctions.stroke_counts`)."""
-    from linknet.vision.junctions import stroke_counts
-
-    return np.minimum(stroke_counts(grey, xy)[1], MAX_STROKE_ENDS).astype(np.float64)
+    :data:`MAX_STROKE_ENDS` (:func:`linknet.vision.junctions.stroke_ends`): the fusion's fourth part."""
+    return np.minimum(junctions.stroke_ends(grey, xy), MAX_STROKE_ENDS).astype(np.float64)
 
 
 def fit_fusion(hog, net: LearnedJointDetector, images: list[np.ndarray], labels: list, parts,
