@@ -6,8 +6,9 @@ g2 passes the pairs of positive score (section 5.2.2) and h2 drops the joints le
 a true edge scored below 0, or a true joint whose pairs all are, makes the image unsolvable. On
 every image of the labelled folders ``DATA`` (new images of the training subsets: ``linknet
 generate --seed N``; the held-out subsets' images are left out) the shipped model's vision runs
-once, and its pairs are cut three ways: at 0 (the pipeline as it is), at -0.5 (every pair above),
-and "rescue" (at 0, and each joint that would be dropped keeps its two best pairs above -0.75).
+once, and its pairs are cut five ways: at 0 (the pipeline as it is), at -0.5 (every pair above),
+"rescue" (at 0, and each joint that would be dropped keeps its two best pairs above -0.75), and
+"close" (at 0, and each pair above -0.75 or -1.5 that closes a triangle of two pairs above 0).
 Each set of candidates then goes the pipeline's way (calibrated, the drawing's dashed frames and
 ground symbols read, the model's search, the frame moved onto a dashed link). Printed per cut:
 images, solvable, first and top 5 (whole mechanisms), the user effort ratio, candidate edges an
@@ -39,13 +40,15 @@ from linknet.pipeline import drawn_evidence, model_stages, vision_stages, with_d
 from linknet.vision.bodies import filter_unused_joints  # noqa: E402
 from linknet.vision.geodesic import dash_reader  # noqa: E402
 
-CUTS = ("0", "-0.5", "rescue")
+CUTS = ("0", "-0.5", "rescue", "close-0.75", "close-1.5")
 RESCUE_FLOOR, RESCUE_PAIRS = -0.75, 2
 _STAGES = {}
 
 
 def kept(pairs: np.ndarray, score: np.ndarray, cut: str) -> np.ndarray:
     """The mask of the pairs that become candidate edges under ``cut`` (one of :data:`CUTS`)."""
+    if cut.startswith("close"):
+        return closing(pairs, score, float(cut[len("close"):]))
     if cut != "rescue":
         return score > float(cut)
     keep = score > 0
@@ -55,6 +58,17 @@ def kept(pairs: np.ndarray, score: np.ndarray, cut: str) -> np.ndarray:
         mine = np.flatnonzero(((pairs[:, 0] == j) | (pairs[:, 1] == j)) & (score > RESCUE_FLOOR))
         keep[mine[np.argsort(-score[mine])][:RESCUE_PAIRS]] = True
     return keep
+
+
+def closing(pairs: np.ndarray, score: np.ndarray, floor: float) -> np.ndarray:
+    """The pairs above 0, and each pair above ``floor`` that closes a triangle of two of them
+    (the third side of a ternary plate whose two other sides were seen)."""
+    keep = score > 0
+    n = int(pairs.max()) + 1 if len(pairs) else 0
+    adj = np.zeros((n, n), bool)
+    adj[pairs[keep, 0], pairs[keep, 1]] = adj[pairs[keep, 1], pairs[keep, 0]] = True
+    common = (adj[pairs[:, 0]] & adj[pairs[:, 1]]).any(axis=1) if n else np.zeros(0, bool)
+    return keep | ((score > floor) & common)
 
 
 def _setup(style: str) -> None:

@@ -11,6 +11,9 @@ learned:
   # Past the paper (issue 15): a small network's pin heat map, trained on 1000 images of the
   # randomized family (never this split's), fused with g1's candidates (linknet.vision.learned)
   enabled: true
+  # 24 epochs, not 6: chosen on new images of the training subsets (docs/studies.md
+  # 2026-12-25, morning); 14 min of the training on two threads
+  epochs: 24
 foreground:
   fill_holes: true   # section 5.1.2: filling holes helps on sketches
 bodies:
@@ -51,3 +54,5 @@ train:
   out: runs/sketch
   checkpoint: linknet/models/sketch.pt
   seed: 0
+  # two torch threads (a sum's order, and so the model to the bit, depends on their count)
+  threads: 2

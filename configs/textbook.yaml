@@ -13,6 +13,9 @@ learned:
   # Past the paper (issue 15): a small network's pin heat map, trained on 1000 images of the
   # randomized family (never this split's), fused with g1's candidates (linknet.vision.learned)
   enabled: true
+  # 24 epochs, not 6: chosen on new images of the training subsets (docs/studies.md
+  # 2026-12-25, morning); 14 min of the training on two threads
+  epochs: 24
   # and the straight strokes ending at each candidate (linknet.vision.junctions; chosen on new
   # images of the training families, docs/studies.md 2026-12-25)
   strokes: true
@@ -37,3 +40,5 @@ train:
   out: runs/textbook
   checkpoint: linknet/models/textbook.pt
   seed: 0
+  # two torch threads (a sum's order, and so the model to the bit, depends on their count)
+  threads: 2
