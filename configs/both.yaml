@@ -29,5 +29,6 @@ train:
   out: runs/both
   checkpoint: runs/both/both.pt
   seed: 0
-  # two threads (the shipped configs keep one; see docs/studies.md 2026-12-22, evening)
+  # two threads, as the shipped configs (docs/studies.md 2026-12-25, morning); its pin network
+  # keeps 6 epochs, as measured on 2026-12-23
   threads: 2

@@ -14,7 +14,7 @@ learned:
   # randomized family (never this split's), fused with g1's candidates (linknet.vision.learned)
   enabled: true
   # 24 epochs, not 6: chosen on new images of the training subsets (docs/studies.md
-  # 2026-12-25, morning); 14 min of the training on two threads
+  # 2026-12-25, morning); 11 min of the training on two threads
   epochs: 24
   # and the straight strokes ending at each candidate (linknet.vision.junctions; chosen on new
   # images of the training families, docs/studies.md 2026-12-25)
