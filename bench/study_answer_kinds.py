@@ -20,7 +20,6 @@ Each image is also marked solvable or not (``OUT/cache/NAME.json``). Prints the 
 folder and the images of each kind.
 """
 import argparse
-import json
 from collections import Counter, defaultdict
 from pathlib import Path
 
@@ -28,23 +27,8 @@ import numpy as np
 
 from linknet.candidates import read_recognition
 from linknet.data.labels import load_dataset
-from linknet.evaluation.metrics import match_radius, scoring_truth, solution_correct
-from linknet.fileio import atomic_write_json
-
-
-def _matching(xy: np.ndarray, true_xy: np.ndarray, radius: float) -> dict[int, int]:
-    """Solution joint -> true joint, nearest first, one to one, within ``radius``."""
-    if not len(xy) or not len(true_xy):
-        return {}
-    d = np.linalg.norm(xy[:, None] - true_xy[None], axis=2)
-    out: dict[int, int] = {}
-    for flat in np.argsort(d, axis=None):
-        i, t = np.unravel_index(flat, d.shape)
-        if d[i, t] >= radius:
-            break
-        if i not in out and t not in out.values():
-            out[int(i)] = int(t)
-    return out
+from linknet.evaluation.metrics import IGNORED, match_joints, match_radius, scoring_truth, solution_correct
+from linknet.fileio import atomic_write_json, read_json
 
 
 def kind(solution, truth, radius: float) -> str:
@@ -52,16 +36,15 @@ def kind(solution, truth, radius: float) -> str:
     lk, true_lk = solution.linkage, truth.linkage
     if solution_correct(lk, truth, radius):
         return "right"
-    on_extra = set()
-    if len(truth.ignore_xy):
-        near = np.linalg.norm(lk.joints[:, None] - truth.ignore_xy[None], axis=2).min(axis=1) < radius
-        on_extra = {int(i) for i in np.flatnonzero(near)}
-    match = _matching(lk.joints, true_lk.joints, radius)
-    on_extra -= set(match)
+    # each answer joint to a true joint (the evaluation's matching; IGNORED: on an extra point)
+    order = -np.arange(lk.num_joints)  # no confidences: the answer's own order
+    to_true = match_joints(lk.joints, order, true_lk.joints, radius, truth.ignore_xy).pred_to_true
+    on_extra = set(np.flatnonzero(to_true == IGNORED).tolist())
     if on_extra:
         return "tracer pivot" if on_extra & set(lk.ground) else "tracer"
-    if len(match) != lk.num_joints or len(match) != true_lk.num_joints:
+    if (to_true < 0).any() or lk.num_joints != true_lk.num_joints:
         return "joints"
+    match = dict(enumerate(to_true.tolist()))
     edges = {tuple(sorted((match[a], match[b]))) for a, b in lk.edges}
     true_edges = {tuple(sorted(e)) for e in true_lk.edges}
     ground = {match[g] for g in lk.ground}
@@ -83,7 +66,7 @@ def answer_kinds(out: Path, data: str) -> dict[str, list[tuple[str, bool]]]:
             continue
         _, _, solutions = read_recognition(path)
         cache = out / "cache" / f"{name}.json"
-        solvable = bool(json.loads(cache.read_text())["optimization"]["solvable"]) if cache.exists() else False
+        solvable = cache.exists() and bool(read_json(cache)["optimization"]["solvable"])
         label = sample.label
         truth = scoring_truth(label)
         radius = match_radius(label.width, label.height)
