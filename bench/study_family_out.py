@@ -1,7 +1,7 @@
 """Study: the split protocol on the training subsets alone, one of them left out at a time.
 
     python bench/study_family_out.py SPLIT OUT SUBSET[,SUBSET...] [--conditions 12,13,14]
-        [--workers 2]
+        [--workers 2] [--set KEY=VALUE ...]
 
 What ``evaluate.py --split`` measures on the designated held-out subsets (a family or sketcher
 never seen in training), measured where a choice may be made: each named training subset is
@@ -9,13 +9,15 @@ tested with detectors trained on 30 images of the *other training subsets* (the 
 held-out subsets take no part, neither in training nor in testing), with the split's config
 (``configs/SPLIT.yaml``). Resumable in ``OUT`` as the protocol is. Prints the joint AP of every
 joint method, the SVM7 body AP of each joint method with bodies, and per condition solvable,
-solved, top-1 (also among solvable), top-5 and the user effort ratio.
+solved, top-1 (also among solvable), top-5 and the user effort ratio. ``--set`` (repeatable)
+changes any config key, its value read as YAML (e.g. ``--set learned.fit_out_of_subset=true``).
 """
 import argparse
 import sys
 from pathlib import Path
 
 import torch
+import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -35,6 +37,7 @@ def main(argv=None) -> int:
     p.add_argument("subsets", help="training subsets to leave out in turn, comma separated")
     p.add_argument("--conditions", default="12,13,14")
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     train_subsets, held_out = split_subsets(args.split)
@@ -42,7 +45,10 @@ def main(argv=None) -> int:
     unknown = [s for s in tests if s not in train_subsets]
     if unknown:
         p.error(f"not training subsets of the {args.split} split: {', '.join(unknown)}")
-    config = load_config(ROOT / "configs" / f"{args.split}.yaml")
+    if any("=" not in item for item in args.set):
+        p.error("--set takes KEY=VALUE")
+    overrides = {k: yaml.safe_load(v) for k, v in (item.split("=", 1) for item in args.set)}
+    config = load_config(ROOT / "configs" / f"{args.split}.yaml", overrides)
     conditions = parse_conditions(args.conditions)
     out = Path(args.out)
     key = config_to_dict(config)

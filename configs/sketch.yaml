@@ -14,6 +14,11 @@ learned:
   # 24 epochs, not 6: chosen on new images of the training subsets (docs/studies.md
   # 2026-12-25, morning); 11 min of the training on two threads
   epochs: 24
+  # the fusion's logistic fitted on the candidates of fold CSVMs trained without each image's
+  # sketcher, as a held-out sketcher's are, not of the final CSVM that has seen them all
+  # (chosen leaving training subsets out: python bench/study_family_out.py; docs/studies.md
+  # 2026-12-25, evening)
+  fit_out_of_subset: true
 foreground:
   fill_holes: true   # section 5.1.2: filling holes helps on sketches
 bodies:

@@ -19,6 +19,11 @@ learned:
   # and the straight strokes ending at each candidate (linknet.vision.junctions; chosen on new
   # images of the training families, docs/studies.md 2026-12-25)
   strokes: true
+  # the fusion's logistic fitted on the candidates of fold CSVMs trained without each image's
+  # family, as a held-out family's are, not of the final CSVM that has seen them all
+  # (chosen leaving training subsets out: python bench/study_family_out.py; docs/studies.md
+  # 2026-12-25, evening)
+  fit_out_of_subset: true
 foreground:
   fill_holes: false
 bodies:

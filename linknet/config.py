@@ -122,6 +122,10 @@ class LearnedConfig:
     floor: float = -2.0
     # weigh the straight strokes ending at a candidate in the fusion (linknet.vision.junctions)
     strokes: bool = False
+    # fit the fusion on the candidates of fold HOG detectors trained without each image's subset
+    # (bodies.folds folds of whole subsets; random folds where the labels name fewer than two),
+    # not of the final detector, which has seen them all
+    fit_out_of_subset: bool = False
 
 
 @dataclass(frozen=True)
@@ -146,6 +150,9 @@ class BodyConfig:
 
     method: str = choice(BODY_METHODS, "svm4")
     folds: int = 5
+    # stacking folds of whole subsets (each label's subset): out-of-fold detections of looks the
+    # fold detector has not seen, as a held-out family's are
+    folds_by_subset: bool = False
     svm_c: float = 1.0
     svm_iterations: int = 200        # L-BFGS iterations of the pair SVM
     balanced: bool = True            # weigh true and false connections equally in the SVM loss

@@ -48,6 +48,7 @@ from linknet.vision.bodies import (
     BodyDetector,
     cached_geodesic_features,
     filter_unused_joints,
+    fold_assignment,
     pair_strip_samples,
     positive_connections,
     stacked_joint_detections,
@@ -561,18 +562,50 @@ def train_pin_network(config: Config, progress: bool = False, log=None) -> Learn
     return net
 
 
+def fold_trainer(config: Config, seed: int):
+    """``train(images, labels)``: a stacking fold's joint detector (:func:`fold_config`), each set
+    of images trained once (the fusion's folds and the stacking's share them where they agree)."""
+    folds, trained = fold_config(config), {}
+
+    def train(ims, lbs):
+        key = tuple(id(i) for i in ims)
+        if key not in trained:
+            trained[key] = train_joints(ims, lbs, folds, seed=seed)
+        return trained[key]
+    return train
+
+
+def stacking_groups(config: Config, labels: list) -> list | None:
+    """The stacking folds' groups: each label's subset where ``bodies.folds_by_subset``."""
+    return [lab.subset for lab in labels] if config.bodies.folds_by_subset else None
+
+
 def fuse_joints(joints: JointDetector, net: LearnedJointDetector, images: list[np.ndarray], labels: list,
-                config: Config, progress: bool = False) -> FusedJointDetector:
+                config: Config, progress: bool = False, train_fold=None, seed: int | None = None
+                ) -> FusedJointDetector:
     """``net`` fused with the HOG detector ``joints``: the fusion's logistic fitted on the
     training images' merged candidates, as the recognizer's stages see them (foreground filter
-    included)."""
+    included); where ``learned.fit_out_of_subset``, each image's candidates those of a fold
+    detector (``train_fold``, default :func:`fold_trainer`; folds of ``seed``, default
+    ``train.seed``) trained without its subset."""
     stages = build_stages(config, joints)
 
     def parts(fused, grey):
         mask = foreground_mask(grey, **stages.foreground) if stages.foreground is not None else None
         return fused.parts(grey, mask, stages.use_context, stages.proposal_threshold)
 
-    weights, stats = fit_fusion(joints, net, images, labels, parts, config.evaluate.match_radius, progress,
+    hogs = joints
+    if config.learned.fit_out_of_subset:
+        seed = config.train.seed if seed is None else seed
+        train_fold = train_fold or fold_trainer(config, seed)
+        fold = fold_assignment(len(images), config.bodies.folds, seed, [lab.subset for lab in labels])
+        hogs = [None] * len(images)
+        for f in tqdm(range(int(fold.max()) + 1), desc="fusion fold detectors", unit="fold", disable=not progress):
+            rest = np.nonzero(fold != f)[0]
+            det = train_fold([images[i] for i in rest], [labels[i] for i in rest])
+            for i in np.nonzero(fold == f)[0]:
+                hogs[i] = det
+    weights, stats = fit_fusion(hogs, net, images, labels, parts, config.evaluate.match_radius, progress,
                                 config.learned.strokes)
     fused = FusedJointDetector(joints, net, weights, config.learned.floor)
     fused.training = {**stats, "net": dict(net.training)}
@@ -580,12 +613,12 @@ def fuse_joints(joints: JointDetector, net: LearnedJointDetector, images: list[n
 
 
 def train_fused_joints(joints: JointDetector, images: list[np.ndarray], labels: list, config: Config,
-                       progress: bool = False, log=None) -> FusedJointDetector:
+                       progress: bool = False, log=None, train_fold=None) -> FusedJointDetector:
     """The learned pin detector of ``config.learned`` (:func:`train_pin_network`) fused with the
     HOG detector ``joints`` (:func:`fuse_joints`)."""
     net = train_pin_network(config, progress, log)
     net.nms_radius = joints.nms_radius
-    return fuse_joints(joints, net, images, labels, config, progress)
+    return fuse_joints(joints, net, images, labels, config, progress, train_fold)
 
 
 def train_verifier(joints, images: list[np.ndarray], labels: list, detections: list, fold: np.ndarray,
@@ -618,16 +651,16 @@ def train(images: list[np.ndarray], labels: list, config: Config, progress: bool
     the learned networks (``learned``, ``verifier``), batch by batch."""
     log = log or (lambda name, step, losses: None)
     joints = train_joints(images, labels, config, progress=progress)
-    fused = (train_fused_joints(joints, images, labels, config, progress, lambda *a: log("learned", *a))
+    train_fold = fold_trainer(config, config.train.seed)
+    fused = (train_fused_joints(joints, images, labels, config, progress, lambda *a: log("learned", *a), train_fold)
              if config.learned.enabled else None)
 
     def with_net(det):  # a fold's HOG detector, fused as the final one is (one network, one fit)
         return det if fused is None else FusedJointDetector(det, fused.net, fused.weights, fused.floor)
 
-    folds = fold_config(config)
     detections, fold = stacked_joint_detections(
-        images, labels, lambda ims, lbs: train_joints(ims, lbs, folds),
-        lambda det, grey: detect_joints(with_net(det), grey, config), config.bodies.folds, config.train.seed, progress)
+        images, labels, train_fold, lambda det, grey: detect_joints(with_net(det), grey, config),
+        config.bodies.folds, config.train.seed, progress, stacking_groups(config, labels))
     verifier = pair_net = None
     if BODY_METHODS[config.bodies.method].learned:
         verifier, pair_net = train_verifier(fused or joints, images, labels, detections, fold, config, progress,
@@ -713,15 +746,8 @@ def train_subset_detectors(images: list[np.ndarray], labels: list, config: Confi
     context = next(name for name, m in JOINT_METHODS.items() if m.use_context)
     cfg = replace(config, joints=replace(config.joints, method=context))
     joints = train_joints(images, labels, cfg, seed=seed)
-    fused = None if net is None else fuse_joints(joints, net, images, labels, cfg, progress)
-    folds = fold_config(cfg)
-    fold_detectors: dict = {}
-
-    def memo_train(ims, lbs):
-        key = tuple(id(i) for i in ims)
-        if key not in fold_detectors:
-            fold_detectors[key] = train_joints(ims, lbs, folds, seed=seed)
-        return fold_detectors[key]
+    memo_train = fold_trainer(cfg, seed)
+    fused = None if net is None else fuse_joints(joints, net, images, labels, cfg, progress, memo_train, seed)
 
     def fold_detector(det, variant):  # a fold's CSVM as the variant detects with it
         if variant == FUSED_VARIANT:
@@ -734,7 +760,7 @@ def train_subset_detectors(images: list[np.ndarray], labels: list, config: Confi
     for variant in (v for v in joint_variants() + (LEARNED_VARIANTS if fused else ()) if v.foreground):
         detect = lambda det, grey, v=variant: build_stages(cfg, fold_detector(det, v), variant=v).detect(grey)  # noqa: E731
         detections, fold = stacked_joint_detections(images, labels, memo_train, detect, config.bodies.folds,
-                                                    seed, progress)
+                                                    seed, progress, stacking_groups(config, labels))
         for name, method in ((n, m) for n, m in BODY_METHODS.items() if not m.learned):
             options = body_training_options(replace(config.bodies, method=name))
             key = (variant.label, method.label)

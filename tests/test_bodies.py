@@ -25,6 +25,7 @@ from linknet.vision.bodies import (
     pair_features,
     pair_samples,
     quadratic_map,
+    fold_assignment,
     stacked_joint_detections,
     svm_dimension,
     train_body_detector,
@@ -180,6 +181,18 @@ def test_stacked_training_never_detects_an_image_with_a_detector_trained_on_it()
     assert np.bincount(fold).tolist() in ([3, 2, 2], [2, 3, 2], [2, 2, 3])
     for k, (xy, conf) in enumerate(detections):
         np.testing.assert_array_equal(xy, label_detections(labels[k], seed=100 + k)[0])
+
+
+def test_grouped_folds_keep_each_subset_whole():
+    subsets = ["a"] * 4 + ["b"] * 3 + ["c"] * 5 + ["d"] * 2 + ["e"] * 2 + ["f"] * 3
+    fold = fold_assignment(len(subsets), 5, seed=2, groups=subsets)
+    assert len(set(fold.tolist())) == 5
+    for s in set(subsets):
+        assert len({f for f, t in zip(fold, subsets) if t == s}) == 1
+    # fewer subsets than folds: one fold per subset; a single subset (or none named): random folds
+    assert len(set(fold_assignment(6, 5, groups=list("aabbcc")).tolist())) == 3
+    np.testing.assert_array_equal(fold_assignment(9, 3, 4, groups=[None] * 9), fold_assignment(9, 3, 4))
+    assert np.bincount(fold_assignment(9, 3, 4)).tolist() == [3, 3, 3]
 
 
 def test_svm4_learns_body_connections_and_round_trips_its_state():

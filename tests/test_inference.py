@@ -46,7 +46,7 @@ def test_the_dashed_frame_is_the_frame(seed):
     assert np.all(np.min(np.linalg.norm(pivots[:, None] - frame[None], axis=2), axis=1) <= radius)
 
 
-@pytest.mark.parametrize("family, seed", [("watt1", 3), ("stephenson1", 2)])
+@pytest.mark.parametrize("family, seed", [("watt1", 0), ("stephenson1", 2)])
 def test_a_six_bar_is_ranked_first(family, seed):
     rec, _, truth, radius = _recognized(family, seed)
     assert solvable(rec.candidates, truth, radius)

@@ -1,7 +1,8 @@
 """The learned pin detector (linknet.vision.learned): targets, augmentation, learning, fusion with
 the HOG detector, and the checkpoint."""
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -10,6 +11,7 @@ import torch
 from linknet.config import load_config
 from linknet.evaluation.metrics import match_joints
 from linknet.mechanics.linkage import Linkage
+import linknet.pipeline as pipeline
 from linknet.pipeline import Model, load_model, model_fingerprint, save_model
 from linknet.vision.bodies import BodyDetector
 from linknet.vision.joints import build_joint_detector
@@ -188,3 +190,30 @@ def test_largest_logit_near_a_point_reads_the_square_of_cells_around_it():
     xy = np.array([[3, 4], [11, 7], [8, 5], [100, 100], [-20, -20]], float) * STRIDE
     np.testing.assert_array_equal(_max_near(m, xy, 8.0), [1.0, 2.0, 3.0, 2.0, -5.0])
     assert _max_near(m, np.zeros((0, 2)), 8.0).shape == (0,)
+
+
+def test_the_fusion_fitted_out_of_subset_reads_each_image_with_a_detector_blind_to_its_subset(monkeypatch):
+    config = load_config()
+    config = replace(config, learned=replace(config.learned, fit_out_of_subset=True))
+    subsets = ["a", "a", "b", "b", "c", "d", "d", "e", "f", "f"]
+    images = [np.full((8, 8), i, np.uint8) for i in range(len(subsets))]
+    labels = [SimpleNamespace(subset=s) for s in subsets]
+    trained = []
+
+    def train_joints(ims, lbs, cfg, seed=None, progress=False):
+        assert cfg.joints.scales == (1.0,)  # the fold detectors' config, as stacking trains them
+        trained.append({lab.subset for lab in lbs})
+        return len(trained) - 1
+
+    fit = {}
+    monkeypatch.setattr(pipeline, "train_joints", train_joints)
+    monkeypatch.setattr(pipeline, "build_stages", lambda *a, **k: SimpleNamespace(foreground=None))
+    monkeypatch.setattr(pipeline, "fit_fusion", lambda hogs, *a, **k: (fit.update(hogs=hogs), ((1.0, 1.0, 0.0), {}))[1])
+    monkeypatch.setattr(pipeline, "FusedJointDetector", lambda *a: SimpleNamespace(training={}))
+    pipeline.fuse_joints("final", SimpleNamespace(training={}), images, labels, config)
+    assert len(trained) == config.bodies.folds and len(fit["hogs"]) == len(images)
+    for subset, det in zip(subsets, fit["hogs"]):
+        assert subset not in trained[det]
+    # off (the shipped default), the final detector reads every image
+    pipeline.fuse_joints("final", SimpleNamespace(training={}), images, labels, load_config())
+    assert fit["hogs"] == "final" and len(trained) == config.bodies.folds

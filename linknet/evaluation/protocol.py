@@ -684,7 +684,9 @@ def cached_pin_network(config: Config, progress: bool = False,
     the shipped models', so one network serves every held-out subset. Cached under
     ``data.cache_dir`` by everything that decides it; trained on every core."""
     c = config.learned
-    key = {"learned": config_to_dict(c), "nms_radius": config.joints.nms_radius,
+    fusion_only = ("fit_out_of_subset",)  # the fusion's, not the network's
+    key = {"learned": {k: v for k, v in config_to_dict(c).items() if k not in fusion_only},
+           "nms_radius": config.joints.nms_radius,
            "data": randomized_key(config, c.images, c.seed)}
     path = Path(config.data.cache_dir) / f"pinnet-{split_hash(key)}.pt"
     if path.is_file():

@@ -367,15 +367,33 @@ def cached_geodesic_features(grey: np.ndarray, joints: np.ndarray, geodesic: dic
     return cache[key]
 
 
+def fold_assignment(n: int, folds: int, seed: int = 0, groups: list | None = None) -> np.ndarray:
+    """``(n,)`` the fold of each of ``n`` images: at random into ``folds`` near-equal folds, or,
+    with ``groups`` (one key per image, e.g. each label's subset) of at least two distinct keys,
+    whole groups at random into at most ``folds`` folds (no group in two)."""
+    rng = np.random.default_rng(seed)
+    keys = sorted(set(groups), key=str) if groups is not None else []
+    if len(keys) < 2:
+        fold = np.empty(n, np.int64)
+        for f, part in enumerate(np.array_split(rng.permutation(n), min(int(folds), n))):
+            fold[part] = f
+        return fold
+    group_fold = {}
+    for f, part in enumerate(np.array_split(rng.permutation(len(keys)), min(int(folds), len(keys)))):
+        group_fold.update({keys[g]: f for g in part})
+    return np.array([group_fold[g] for g in groups], np.int64)
+
+
 def stacked_joint_detections(images: list[np.ndarray], labels: list,
                              train_joints: Callable[[list[np.ndarray], list], JointDetectorLike],
                              detect: Callable[[JointDetectorLike, np.ndarray], tuple[np.ndarray, np.ndarray]],
-                             folds: int = 5, seed: int = 0, progress: bool = False
+                             folds: int = 5, seed: int = 0, progress: bool = False, groups: list | None = None
                              ) -> tuple[list[tuple[np.ndarray, np.ndarray]], np.ndarray]:
     """Out-of-fold joint detections for every training image (Figure 8).
 
-    The images are split at random into ``folds`` near-equal folds; for each fold a joint detector
-    is trained on the other folds and detects the joints of this fold's images.
+    The images are split at random into ``folds`` near-equal folds (or of whole ``groups``,
+    :func:`fold_assignment`); for each fold a joint detector is trained on the other folds and
+    detects the joints of this fold's images.
 
     Returns:
         ``(detections, fold)``: per image ``(xy (K, 2), confidence (K,))``, and ``(N,)`` the fold
@@ -387,11 +405,8 @@ def stacked_joint_detections(images: list[np.ndarray], labels: list,
     if n < 2 or folds < 2:
         raise LinknetError(f"stacked training needs at least 2 images and 2 folds (got {n} images, "
                            f"{folds} folds)", "bodies.folds")
-    folds = min(int(folds), n)
-    order = np.random.default_rng(seed).permutation(n)
-    fold = np.empty(n, np.int64)
-    for f, part in enumerate(np.array_split(order, folds)):
-        fold[part] = f
+    fold = fold_assignment(n, folds, seed, groups)
+    folds = int(fold.max()) + 1
     detections: list = [None] * n
     steps = range(folds)
     if progress:

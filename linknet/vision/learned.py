@@ -363,7 +363,8 @@ def fit_fusion(hog, net: LearnedJointDetector, images: list[np.ndarray], labels:
                match_fraction: float, progress: bool = False, strokes: bool = False) -> tuple[tuple[float, ...], dict]:
     """The fusion's logistic ``(hog_weight, net_weight, bias)`` on the merged candidates of
     labelled working-scale images (a candidate is true where it matches a true joint within the
-    match radius; those by a tracer point are left out), and what the fit measured.
+    match radius; those by a tracer point are left out), and what the fit measured. ``hog``: the
+    HOG detector, or one per image (each image's out-of-fold detector).
     ``parts(fused, grey)``: :meth:`FusedJointDetector.parts` as the caller's stages call it.
     ``strokes``: also weigh the strokes ending at each candidate (:func:`stroke_ends`; the
     weights are then ``(hog, net, bias, ends)``)."""
@@ -372,10 +373,11 @@ def fit_fusion(hog, net: LearnedJointDetector, images: list[np.ndarray], labels:
     from linknet.evaluation.metrics import match_joints, match_radius
     from linknet.vision.joints import fit_logistic
 
-    fused = FusedJointDetector(hog, net)
+    hogs = hog if isinstance(hog, (list, tuple)) else [hog] * len(images)
     feats, truth = [], []
-    for grey, lab in tqdm(list(zip(images, labels)), desc="fit fusion", unit="image", disable=not progress):
-        xy, h, n, _ = parts(fused, grey)
+    for grey, lab, det in tqdm(list(zip(images, labels, hogs)), desc="fit fusion", unit="image",
+                               disable=not progress):
+        xy, h, n, _ = parts(FusedJointDetector(det, net), grey)
         m = match_joints(xy, h + n, lab.linkage.joints, match_radius(*grey.shape[::-1], match_fraction),
                          np.asarray(lab.extra_points, np.float64).reshape(-1, 2))
         keep = np.asarray(m.scored, bool)
