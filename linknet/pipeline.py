@@ -49,6 +49,7 @@ from linknet.vision.bodies import (
     cached_geodesic_features,
     filter_unused_joints,
     fold_assignment,
+    out_of_fold_detectors,
     pair_strip_samples,
     positive_connections,
     stacked_joint_detections,
@@ -599,12 +600,7 @@ def fuse_joints(joints: JointDetector, net: LearnedJointDetector, images: list[n
         seed = config.train.seed if seed is None else seed
         train_fold = train_fold or fold_trainer(config, seed)
         fold = fold_assignment(len(images), config.bodies.folds, seed, [lab.subset for lab in labels])
-        hogs = [None] * len(images)
-        for f in tqdm(range(int(fold.max()) + 1), desc="fusion fold detectors", unit="fold", disable=not progress):
-            rest = np.nonzero(fold != f)[0]
-            det = train_fold([images[i] for i in rest], [labels[i] for i in rest])
-            for i in np.nonzero(fold == f)[0]:
-                hogs[i] = det
+        hogs = out_of_fold_detectors(images, labels, train_fold, fold, progress)
     weights, stats = fit_fusion(hogs, net, images, labels, parts, config.evaluate.match_radius, progress,
                                 config.learned.strokes)
     fused = FusedJointDetector(joints, net, weights, config.learned.floor)

@@ -406,18 +406,25 @@ def stacked_joint_detections(images: list[np.ndarray], labels: list,
         raise LinknetError(f"stacked training needs at least 2 images and 2 folds (got {n} images, "
                            f"{folds} folds)", "bodies.folds")
     fold = fold_assignment(n, folds, seed, groups)
-    folds = int(fold.max()) + 1
-    detections: list = [None] * n
-    steps = range(folds)
-    if progress:
-        steps = tqdm(steps, desc="stacked joint detectors", unit="fold")
-    for f in steps:
+    detections = []
+    for grey, detector in zip(images, out_of_fold_detectors(images, labels, train_joints, fold, progress)):
+        xy, conf = detect(detector, grey)
+        detections.append((np.asarray(xy, np.float64).reshape(-1, 2), np.asarray(conf, np.float64).reshape(-1)))
+    return detections, fold
+
+
+def out_of_fold_detectors(images: list[np.ndarray], labels: list,
+                          train_joints: Callable[[list[np.ndarray], list], JointDetectorLike], fold: np.ndarray,
+                          progress: bool = False) -> list:
+    """Per image, the joint detector ``train_joints`` trained on the images of the other folds
+    (``fold``: ``(N,)`` the fold of each image; one detector a fold, trained in fold order)."""
+    detectors: list = [None] * len(images)
+    for f in tqdm(range(int(fold.max()) + 1), desc="stacked joint detectors", unit="fold", disable=not progress):
         train = np.nonzero(fold != f)[0]
         detector = train_joints([images[i] for i in train], [labels[i] for i in train])
         for i in np.nonzero(fold == f)[0]:
-            xy, conf = detect(detector, images[i])
-            detections[i] = (np.asarray(xy, np.float64).reshape(-1, 2), np.asarray(conf, np.float64).reshape(-1))
-    return detections, fold
+            detectors[i] = detector
+    return detectors
 
 
 @dataclass
