@@ -153,6 +153,9 @@ class BodyConfig:
     # stacking folds of whole subsets (each label's subset): out-of-fold detections of looks the
     # fold detector has not seen, as a held-out family's are
     folds_by_subset: bool = False
+    # only the calibration's folds of whole subsets: the Platt maps read the pair scores of body
+    # SVMs fitted without each image's subset (the stacking folds stay as folds_by_subset says)
+    calibrate_by_subset: bool = False
     svm_c: float = 1.0
     svm_iterations: int = 200        # L-BFGS iterations of the pair SVM
     balanced: bool = True            # weigh true and false connections equally in the SVM loss

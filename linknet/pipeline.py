@@ -576,6 +576,14 @@ def fold_trainer(config: Config, seed: int):
     return train
 
 
+def calibration_folds(config: Config, labels: list, seed: int) -> np.ndarray | None:
+    """The calibration's own folds, of whole subsets, where ``bodies.calibrate_by_subset``
+    (None: the stacking folds); random folds where the labels name fewer than two subsets."""
+    if not config.bodies.calibrate_by_subset:
+        return None
+    return fold_assignment(len(labels), config.bodies.folds, seed, [lab.subset for lab in labels])
+
+
 def stacking_groups(config: Config, labels: list) -> list | None:
     """The stacking folds' groups: each label's subset where ``bodies.folds_by_subset``."""
     return [lab.subset for lab in labels] if config.bodies.folds_by_subset else None
@@ -663,6 +671,7 @@ def train(images: list[np.ndarray], labels: list, config: Config, progress: bool
                                             lambda *a: log("verifier", *a))
     bodies = train_body_detector(images, labels, detections=detections, fold=fold, verifier=verifier,
                                  pair_net=pair_net, seed=config.train.seed, progress=progress,
+                                 calibration_fold=calibration_folds(config, labels, config.train.seed),
                                  **body_training_options(config.bodies))
     ground = train_ground_detector(images, labels, bodies.training["detections"], bodies.training["fold"])
     return Model(config, fused or joints, bodies, bodies.training.get("calibration"), ground)
@@ -761,7 +770,8 @@ def train_subset_detectors(images: list[np.ndarray], labels: list, config: Confi
             options = body_training_options(replace(config.bodies, method=name))
             key = (variant.label, method.label)
             bodies[key] = train_body_detector(images, labels, detections=detections, seed=seed, cache=features,
-                                              fold=fold, **options)
+                                              fold=fold, calibration_fold=calibration_folds(config, labels, seed),
+                                              **options)
             calibrations[key] = bodies[key].training.get("calibration")
         if variant in joint_variants() and variant.use_context == JOINT_METHODS[config.joints.method].use_context:
             ground = train_ground_detector(images, labels, detections, fold)

@@ -257,3 +257,31 @@ def test_training_needs_true_and_false_pairs():
     assert samples.features("svm4")[0].shape == (2, 4)
     with pytest.raises(ValueError, match="untrained"):
         BodyDetector("svm4").confidence(np.zeros((1, 4)))
+
+
+def test_the_calibration_may_take_folds_of_its_own():
+    """``calibration_fold`` (bodies.calibrate_by_subset): the Platt maps are fitted on the pair
+    scores of SVMs trained without each image's fold of whole subsets; the stacking's folds and
+    the SVM stay as they were."""
+    from linknet.config import config_from_dict
+    from linknet.pipeline import calibration_folds
+    from linknet.vision.bodies import out_of_fold_calibration
+
+    images, labels = toy_dataset(8)
+    detections = [label_detections(lb, seed=300 + k) for k, lb in enumerate(labels)]
+    stack = np.array([0, 1, 2, 3, 0, 1, 2, 3])
+    assert calibration_folds(config_from_dict({}), labels, 0) is None
+    grouped = calibration_folds(config_from_dict({"bodies": {"calibrate_by_subset": True}}), labels, 0)
+    assert len({f for f, lb in zip(grouped, labels) if lb.subset == "book0"}) == 1
+    assert len(set(grouped.tolist())) == 2
+    plain = train_body_detector(images, labels, method="svm4", detections=detections, fold=stack)
+    own = train_body_detector(images, labels, method="svm4", detections=detections, fold=stack,
+                              calibration_fold=grouped)
+    np.testing.assert_array_equal(plain.weight, own.weight)
+    np.testing.assert_array_equal(plain.training["fold"], own.training["fold"])
+    samples = pair_samples(images, labels, detections)
+    want = out_of_fold_calibration(samples, labels, grouped, "svm4")
+    got = own.training["calibration"]
+    assert (got.bodies.a, got.bodies.b) == pytest.approx((want.bodies.a, want.bodies.b))
+    assert (got.bodies.a, got.bodies.b) != pytest.approx((plain.training["calibration"].bodies.a,
+                                                          plain.training["calibration"].bodies.b))

@@ -534,7 +534,7 @@ def train_body_detector(images: list[np.ndarray], labels: list,
                         geodesic: dict | None = None, cache: dict | None = None,
                         match_fraction: float = MATCH_FRACTION, svm_iterations: int = 200,
                         fold: np.ndarray | None = None, verifier: PairVerifier | None = None,
-                        pair_net: list | None = None) -> BodyDetector:
+                        pair_net: list | None = None, calibration_fold: np.ndarray | None = None) -> BodyDetector:
     """Stacked training of the body detector (section 5.2.1).
 
     1. Out-of-fold joint detections of every image (:func:`stacked_joint_detections`), unless
@@ -543,7 +543,8 @@ def train_body_detector(images: list[np.ndarray], labels: list,
        memoises the features across calls).
     3. The SVM on those pairs (:func:`fit_body_detector`).
     4. Where the fold of each image is known (``fold``, or from step 1): the calibration of both
-       detectors from out-of-fold confidences (:func:`out_of_fold_calibration`).
+       detectors from out-of-fold confidences (:func:`out_of_fold_calibration`), on the folds
+       ``calibration_fold`` where given (e.g. whole subsets), else on ``fold``.
 
     A learned method (``svm8``) needs the pair ``verifier`` and its out-of-fold logits of every
     image's detections, ``pair_net`` (:func:`train_pair_verifier_stacked`).
@@ -568,8 +569,9 @@ def train_body_detector(images: list[np.ndarray], labels: list,
     x, y = samples.features(method)
     stats["train_ap"] = average_precision(detector.confidence(x), y > 0, int((y > 0).sum()))
     calibration = None
-    if fold is not None and len(np.unique(fold)) >= 2:
-        calibration = out_of_fold_calibration(samples, labels, fold, method, match_fraction, svm_c=svm_c,
+    cal_fold = fold if calibration_fold is None else np.asarray(calibration_fold)
+    if cal_fold is not None and len(np.unique(cal_fold)) >= 2:
+        calibration = out_of_fold_calibration(samples, labels, cal_fold, method, match_fraction, svm_c=svm_c,
                                               balanced=balanced, iterations=svm_iterations,
                                               dg_threshold=dg_threshold, tg_threshold=tg_threshold,
                                               geodesic=geodesic)
