@@ -99,7 +99,8 @@ ADDED_KEYS = {"optimizer.edge_evidence": "marginal", "optimizer.ground_evidence"
               "bodies.verifier_negatives": 0.25, "bodies.verifier_train_negatives": 1.0,
               "bodies.verifier_fold_epochs": 0, "joints.scaled_kinds": [],
               "optimizer.tracer_prior": None, "optimizer.pair_support": 0.0,
-              "optimizer.rerank": {}, "optimizer.rerank_pool": 30, "learned.strokes": False}
+              "optimizer.rerank": {}, "optimizer.rerank_pool": 30, "learned.strokes": False,
+              "bodies.calibrate_by_subset": False}
 
 
 @dataclass(eq=False)
