@@ -41,6 +41,15 @@ optimizer:
   # a free end of a plate may be a tracer (a coupler point drawn like a pin) for 3 nats rather
   # than a ground pivot (chosen on new images of the training families, docs/studies.md 2026-12-23)
   tracer_prior: 3.0
+  # the search's 30 best answers re-ranked by weights of their score's parts fitted on three sets
+  # of new images of the training families (seeds 901, 903, 905: 252 figures, 197 solvable;
+  # each set judged by weights fitted on the other two: first answers 162 -> 165, top 5 183 ->
+  # 183, user effort lower on all three); refit by python bench/study_ranker.py fit --l2 20
+  # (docs/studies.md 2026-12-25, night)
+  rerank: {joints: 0.701, edges: 0.883, pairs_out: 1.000, support_in: 1.000, support_out: 1.000,
+           ground: 1.045, moving: -1.651, frame: -0.145, tracers: -2.961, plates: 0.151,
+           pivots: -0.096, weak_joints: -0.068, pairs_out_count: -0.020}
+  rerank_pool: 30
 train:
   out: runs/textbook
   checkpoint: linknet/models/textbook.pt
