@@ -1,13 +1,14 @@
 """Study: the pin network trained longer, fused with each shipped model's HOG detector.
 
-    python bench/study_pin_epochs.py EPOCHS OUT_DIR [--net NET.pt]
+    python bench/study_pin_epochs.py EPOCHS OUT_DIR [--images N] [--net NET.pt]
 
 Trains the learned pin detector of the shipped models' config with ``learned.epochs = EPOCHS``
 (on two threads, as ``train.threads: 2`` makes train.py) and writes ``OUT_DIR/net.pt``; then, for
 each shipped model, refits the fusion of its HOG detector and the new network on the split's
 training images (as train.py does) and writes ``OUT_DIR/textbook.pt`` and ``OUT_DIR/sketch.pt``
 for ``evaluate.py --checkpoint`` (the pair verifier, SVM8 and the calibration are the shipped
-model's, trained on the old network's candidates). ``--net``: take this network instead of
+model's, trained on the old network's candidates). ``--images``: the randomized images it learns
+from (``learned.images``; default the config's). ``--net``: take this network instead of
 training one.
 """
 from __future__ import annotations
@@ -35,6 +36,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     p.add_argument("epochs", type=int)
     p.add_argument("out")
+    p.add_argument("--images", type=int, default=None, help="randomized images to learn from (learned.images)")
     p.add_argument("--net", help="a trained network's state (OUT_DIR/net.pt of an earlier run)")
     args = p.parse_args(argv)
     torch.set_num_threads(2)
@@ -43,7 +45,10 @@ def main(argv=None) -> int:
     net = None
     for style in ("textbook", "sketch"):
         model = load_default_model(style)
-        config = replace(model.config, learned=replace(model.config.learned, epochs=args.epochs))
+        learned = replace(model.config.learned, epochs=args.epochs)
+        if args.images:
+            learned = replace(learned, images=args.images)
+        config = replace(model.config, learned=learned)
         if net is None and args.net:
             net = LearnedJointDetector.from_state(torch.load(args.net, map_location="cpu", weights_only=True))
         elif net is None:

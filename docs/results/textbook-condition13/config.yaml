@@ -68,6 +68,7 @@ bodies:
   method: svm8
   folds: 5
   folds_by_subset: false
+  calibrate_by_subset: false
   svm_c: 1.0
   svm_iterations: 200
   balanced: true
@@ -103,7 +104,20 @@ optimizer:
   pair_support: 0.0
   ground_evidence: true
   tracer_prior: 3.0
-  rerank: {}
+  rerank:
+    joints: 0.701
+    edges: 0.883
+    pairs_out: 1.0
+    support_in: 1.0
+    support_out: 1.0
+    ground: 1.045
+    moving: -1.651
+    frame: -0.145
+    tracers: -2.961
+    plates: 0.151
+    pivots: -0.096
+    weak_joints: -0.068
+    pairs_out_count: -0.02
   rerank_pool: 30
 train:
   out: runs/textbook
