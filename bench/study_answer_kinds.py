@@ -17,7 +17,9 @@ labelled extra point dropped as the scorer drops them) and named by the first ki
 - ``joints``: other joints (true ones left out, false ones taken).
 
 Each image is also marked solvable or not (``OUT/cache/NAME.json``). Prints the counts per
-folder and the images of each kind.
+folder and the images of each kind. ``--sheet FILE.png``: a contact sheet of the solvable images
+whose first answer is wrong, each the label's mechanism beside the first answer, named with its
+kind, to look at rather than read.
 """
 import argparse
 from collections import Counter, defaultdict
@@ -56,15 +58,17 @@ def kind(solution, truth, radius: float) -> str:
     return "edges"
 
 
-def answer_kinds(out: Path, data: str) -> dict[str, list[tuple[str, bool]]]:
-    """``{kind: [(image, solvable), ...]}`` of the evaluated images of ``data``."""
+def answer_kinds(out: Path, data: str, wrong: list | None = None) -> dict[str, list[tuple[str, bool]]]:
+    """``{kind: [(image, solvable), ...]}`` of the evaluated images of ``data``; ``wrong``: where
+    given, gets ``(name, kind, sample, first answer, width, height)`` of every solvable image whose
+    first answer is wrong (``width``, ``height``: the recognition's image size)."""
     kinds: dict[str, list[tuple[str, bool]]] = defaultdict(list)
     for sample in load_dataset(data):
         name = Path(sample.image_path).stem
         path = out / "predictions" / f"{name}.json"
         if not path.exists():
             continue
-        _, _, solutions = read_recognition(path)
+        raw, _, solutions = read_recognition(path)
         cache = out / "cache" / f"{name}.json"
         solvable = cache.exists() and bool(read_json(cache)["optimization"]["solvable"])
         label = sample.label
@@ -72,19 +76,51 @@ def answer_kinds(out: Path, data: str) -> dict[str, list[tuple[str, bool]]]:
         radius = match_radius(label.width, label.height)
         k = kind(solutions[0], truth, radius) if solutions else "joints"
         kinds[k].append((name, solvable))
+        if wrong is not None and solvable and solutions and k != "right":
+            wrong.append((name, k, sample, solutions[0], raw.get("width"), raw.get("height")))
     return kinds
+
+
+def contact_sheet(wrong: list, path: str, columns: int = 2, width: int = 900) -> None:
+    """Each wrong first answer as the label's mechanism beside the answer, ``columns`` a row."""
+    from PIL import Image, ImageDraw
+
+    from linknet.fileio import load_rgb, save_image
+    from linknet.mechanics.linkage import Linkage
+    from linknet.viz import draw_linkage, side_by_side
+
+    tiles = []
+    for name, k, sample, solution, w, h in wrong:
+        rgb = load_rgb(sample.image_path)
+        sx, sy = rgb.shape[1] / (w or rgb.shape[1]), rgb.shape[0] / (h or rgb.shape[0])
+        lk = solution.linkage
+        answer = Linkage(lk.joints * [sx, sy], lk.edges, lk.ground)
+        tile = Image.fromarray(side_by_side(draw_linkage(rgb, sample.label.linkage), draw_linkage(rgb, answer)))
+        tile.thumbnail((width, width))
+        ImageDraw.Draw(tile).text((6, 4), f"{name}: {k} (label | first answer)", fill=(200, 0, 0))
+        tiles.append(tile)
+    if not tiles:
+        return
+    cw, ch = max(t.width for t in tiles), max(t.height for t in tiles)
+    rows = -(-len(tiles) // columns)
+    sheet = Image.new("RGB", (cw * columns, ch * rows), "white")
+    for i, tile in enumerate(tiles):
+        sheet.paste(tile, ((i % columns) * cw, (i // columns) * ch))
+    save_image(path, sheet)
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     p.add_argument("pairs", nargs="+", help="OUT DATA [OUT DATA ...]")
     p.add_argument("--json", help="write the kinds of every folder here")
+    p.add_argument("--sheet", help="draw the solvable images' wrong first answers beside their labels here (PNG)")
     args = p.parse_args(argv)
     if len(args.pairs) % 2:
         p.error("give OUT and DATA in pairs")
     report, totals, solvable_totals = {}, Counter(), Counter()
+    wrong: list | None = [] if args.sheet else None
     for out, data in zip(args.pairs[::2], args.pairs[1::2]):
-        kinds = answer_kinds(Path(out), data)
+        kinds = answer_kinds(Path(out), data, wrong)
         report[out] = {k: [n for n, _ in v] for k, v in kinds.items()}
         counts = {k: len(v) for k, v in sorted(kinds.items())}
         solvable = {k: sum(s for _, s in v) for k, v in sorted(kinds.items())}
@@ -94,6 +130,9 @@ def main(argv=None) -> int:
     print("all", "  ".join(f"{k} {totals[k]} ({solvable_totals[k]} solvable)" for k in sorted(totals)))
     if args.json:
         atomic_write_json(args.json, report)
+    if args.sheet:
+        contact_sheet(wrong, args.sheet)
+        print(f"wrote {args.sheet}: {len(wrong)} wrong first answers of solvable images")
     return 0
 
 

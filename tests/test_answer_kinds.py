@@ -36,3 +36,27 @@ def test_less_the_drawn_frame():
     truth = Truth(Linkage(JOINTS, EDGES + [(0, 1)], (0, 1)), np.zeros((0, 2)), frozenset())
     assert kind(answer(JOINTS, EDGES, (0, 1)), truth, RADIUS) == "-frame"
     assert kind(answer(JOINTS, EDGES + [(0, 1)], (0, 1)), truth, RADIUS) == "right"
+
+
+def test_contact_sheet_of_wrong_answers(tmp_path):
+    """--sheet: one tile (the label beside the answer) per wrong first answer, two a row."""
+    from PIL import Image
+
+    from bench.study_answer_kinds import contact_sheet
+    from linknet.data.labels import Label, Sample
+    from linknet.fileio import save_image
+
+    image = tmp_path / "fig.png"
+    save_image(image, np.full((240, 400, 3), 255, np.uint8))
+    sample = Sample("fig", image, Label("fig.png", 400, 240, TRUTH.linkage))
+    wrong = [("a", "edges", sample, answer(JOINTS, [(0, 2), (1, 3), (0, 3)], (0, 1)), 400, 240),
+             ("b", "+frame", sample, answer(JOINTS / 2, EDGES + [(0, 1)], (0, 1)), 200, 120),
+             ("c", "joints", sample, answer(JOINTS[:3], [(0, 2), (1, 2)], (0, 1)), 400, 240)]
+    out = tmp_path / "sheet.png"
+    contact_sheet(wrong, str(out), columns=2, width=300)
+    sheet = Image.open(out)
+    tile = 300  # each tile (two 400-px panels side by side) is shrunk to 300 px wide
+    assert sheet.width == 2 * tile and sheet.height > 0
+    assert np.asarray(sheet)[-5:, tile:].min() == 255  # the second row holds one tile, the rest paper
+    contact_sheet([], str(tmp_path / "none.png"))
+    assert not (tmp_path / "none.png").exists()
