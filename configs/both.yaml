@@ -16,6 +16,10 @@ joints:
   scales: [0.8, 1.0, 1.25]
 learned:
   enabled: true
+  # as the shipped configs since 2026-12-25: 24 epochs, the strokes, the fusion fitted out of subset
+  epochs: 24
+  strokes: true
+  fit_out_of_subset: true
 foreground:
   fill_holes: false
 bodies:
@@ -25,10 +29,10 @@ bodies:
 optimizer:
   constraints: graph
   engine: exact
+  tracer_prior: 3.0
 train:
   out: runs/both
   checkpoint: runs/both/both.pt
   seed: 0
-  # two threads, as the shipped configs (docs/studies.md 2026-12-25, morning); its pin network
-  # keeps 6 epochs, as measured on 2026-12-23
+  # two threads, as the shipped configs (docs/studies.md 2026-12-25, morning)
   threads: 2
