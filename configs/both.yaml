@@ -1,10 +1,10 @@
-# One model for every style (issue 15), measured and not shipped (docs/studies.md 2026-12-23):
-# the textbook split's seven training families and the sketch split's 22 training sketchers
-# together, validated on both splits' held-out subsets. 20 min on 2 cores:
+# One model for every style (issue 15), measured and not shipped (docs/studies.md 2026-12-23 and
+# 2026-12-25, night): the textbook split's seven training families and the sketch split's 22
+# training sketchers together, validated on both splits' held-out subsets. 33 min on 2 cores:
 #   python train.py --config configs/both.yaml
-# It is as good as the textbook model on the held-out textbook families but 3-7 images of 30 worse
-# than the sketch model on the held-out sketchers and 4-9 of 36 worse than the textbook model on
-# the plotting-library probe, so `linknet recognize` keeps its --style.
+# With the shipped configs' settings it loses to each split's model on new images of that split's
+# training subsets (first answers 156 against 162 of the figures, 149 against 162 of the
+# sketches), so `linknet recognize` keeps its --style.
 data:
   split: both
   seed: 0
