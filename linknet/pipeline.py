@@ -763,6 +763,7 @@ def train_subset_detectors(images: list[np.ndarray], labels: list, config: Confi
     bodies, calibrations = {}, {}
     features: dict = {}
     ground = None
+    calibration_fold = calibration_folds(config, labels, seed)
     for variant in (v for v in joint_variants() + (LEARNED_VARIANTS if fused else ()) if v.foreground):
         detect = lambda det, grey, v=variant: build_stages(cfg, fold_detector(det, v), variant=v).detect(grey)  # noqa: E731
         detections, fold = stacked_joint_detections(images, labels, memo_train, detect, config.bodies.folds,
@@ -771,8 +772,7 @@ def train_subset_detectors(images: list[np.ndarray], labels: list, config: Confi
             options = body_training_options(replace(config.bodies, method=name))
             key = (variant.label, method.label)
             bodies[key] = train_body_detector(images, labels, detections=detections, seed=seed, cache=features,
-                                              fold=fold, calibration_fold=calibration_folds(config, labels, seed),
-                                              **options)
+                                              fold=fold, calibration_fold=calibration_fold, **options)
             calibrations[key] = bodies[key].training.get("calibration")
         if variant in joint_variants() and variant.use_context == JOINT_METHODS[config.joints.method].use_context:
             ground = train_ground_detector(images, labels, detections, fold)
