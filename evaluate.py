@@ -1,8 +1,8 @@
 """Evaluate linknet as in section 6 of the paper, or on any labelled dataset.
 
     python evaluate.py --split textbook [--conditions 5|all|1,5] [--out OUT] [--logdir LOGDIR]
-    python evaluate.py --data DIR --out OUT [--checkpoint CKPT | --style textbook|sketch]
-    python evaluate.py --held-out textbook|sketch [--checkpoint CKPT | --style textbook|sketch]
+    python evaluate.py --data DIR --out OUT [--checkpoint CKPT | --style both|textbook|sketch]
+    python evaluate.py --held-out textbook|sketch [--checkpoint CKPT | --style both|textbook|sketch]
 
 ``--split``: for each of the split's three test subsets, detectors are trained on the other
 subsets only, and every test image is scored for joint AP (SVM, CSVM, SVM+FG, CSVM+FG; where the
@@ -52,6 +52,7 @@ from linknet.evaluation.report import (
 )
 from linknet.executor import make_executor
 from linknet.fileio import atomic_write_json
+from linknet.interface import DEFAULT_STYLE, STYLES
 from linknet.interface.cli import executor_arguments, optimizer_settings
 from linknet.interface.recognize import load_default_model, with_optimizer
 from linknet.pipeline import load_model, model_stages
@@ -69,7 +70,8 @@ def parse_args(argv=None) -> argparse.Namespace:
                            "the shipped models never train on them)")
     p.add_argument("--out", help="output folder (default: runs/eval-SPLIT or runs/eval-DATANAME)")
     p.add_argument("--logdir", help="TensorBoard log folder (default: OUT/tb)")
-    p.add_argument("--config", help="YAML config (default: configs/SPLIT.yaml where it exists)")
+    p.add_argument("--config", help="YAML config (default: configs/SPLIT.yaml where it exists); --held-out "
+                                    "with a model of another split (both): the config that draws the split")
     p.add_argument("--conditions", help="Table 5 condition ids: 5, 1,5 or all (default: the config's evaluate.conditions)")
     p.add_argument("--max-images", type=int, help="only the first N images of each test subset "
                                                   "(default: the config's evaluate.max_images; 0 = all)")
@@ -77,8 +79,9 @@ def parse_args(argv=None) -> argparse.Namespace:
                                                     "the other subsets (default: the config's "
                                                     "evaluate.train_images; 0 = all, the paper's protocol)")
     p.add_argument("--checkpoint", help="--data, --held-out: a model checkpoint (default: the shipped model of --style)")
-    p.add_argument("--style", choices=["textbook", "sketch"], default=None,
-                   help="--data, --held-out: which shipped model (default: textbook; --held-out: the split's)")
+    p.add_argument("--style", choices=STYLES, default=None,
+                   help="--data, --held-out: which shipped model (default: both, one model for every "
+                        "style; --held-out: the split's)")
     p.add_argument("--ground-ground-edges", choices=["keep", "optional", "drop"],
                    help="how labelled frame links between ground pivots are scored (default: the config's)")
     p.add_argument("--engine", choices=ENGINES.names(),
@@ -159,13 +162,24 @@ def split_main(args, executor=None) -> tuple[Path, Path]:
     return out, report
 
 
+def held_out_config(model_config, args):
+    """The config that draws ``--held-out``'s split: the model's own where it was trained on
+    that split (its images, cached where it caches them), else the split's (``--config``, or
+    configs/SPLIT.yaml): a model trained on both splits draws six sketches a sketcher, not the
+    sketch split's ten."""
+    if model_config.data.split == args.held_out and not args.config:
+        return model_config
+    default = Path("configs") / f"{args.held_out}.yaml"
+    return load_config(args.config or (default if default.is_file() else None))
+
+
 def data_main(args, executor=None) -> tuple[Path, Path]:
     """``--data``: a trained model on a SPEC dataset; returns the output folder and the report."""
     start, start_cpu = time.perf_counter(), time.process_time()
-    args.style = args.style or args.held_out or "textbook"
+    args.style = args.style or args.held_out or DEFAULT_STYLE
     model = load_model(args.checkpoint) if args.checkpoint else load_default_model(args.style)
     if args.held_out:
-        data = cached_split(args.held_out, model.config, progress=not args.no_progress)
+        data = cached_split(args.held_out, held_out_config(model.config, args), progress=not args.no_progress)
         held_out = split_subsets(args.held_out)[1]
         samples = [s for s in load_dataset(data) if s.label.subset in held_out]
         out = Path(args.out or f"runs/eval-held-out-{args.held_out}")

@@ -2,7 +2,7 @@
 
 Each image goes through what ``linknet recognize`` does to it: read and prepare the file, the
 vision stages g1-h2 (:func:`linknet.pipeline.candidates`), then the structure search h3 on the
-shipped ``linknet/models/textbook.pt``. Three paths on the same images in one process, in turn,
+shipped default model (``linknet/models/both.pt``). Three paths on the same images in one process, in turn,
 the best of the repeats of each image kept (the machine is shared, so only ratios mean much):
 
 - ``end_to_end_10_textbook_exact``: the exact search (the shipped config's engine, what
@@ -54,7 +54,7 @@ SEED = 4242  # not a training seed: the figures are new to the model
 STARTUP = ("import sys, time; t = time.perf_counter(); "
            "from linknet.interface.recognize import load_default_model, recognize_file; "
            "from linknet.pipeline import load_model; "
-           "load_model(sys.argv[1]) if len(sys.argv) > 1 else load_default_model('textbook'); "
+           "load_model(sys.argv[1]) if len(sys.argv) > 1 else load_default_model(); "
            "print(time.perf_counter() - t)")
 
 
@@ -116,7 +116,7 @@ def run_cli(folder: Path, repeats: int, checkpoint: str | None = None) -> dict:
 def run(quick: bool = False, checkpoint: str | None = None) -> dict:
     """Times the 10 figures (see the module docstring); ``checkpoint`` instead of the shipped model."""
     repeats = 1 if quick else 2
-    model = load_model(checkpoint) if checkpoint else load_default_model("textbook")
+    model = load_model(checkpoint) if checkpoint else load_default_model()
     best = {how: [float("inf")] * IMAGES for how in PATHS}
     best_opt = {how: [float("inf")] * IMAGES for how in PATHS}
     same = True

@@ -2,7 +2,8 @@
 subsets, and judged on others.
 
     python bench/study_ranker.py collect DATA [DATA ...] --style S --out FILE.pkl [--k 30]
-        [--tracer-prior NATS|none] [--checkpoint MODEL.pt] [--workers 2]
+        [--tracer-prior NATS|none] [--checkpoint MODEL.pt] [--set optimizer.KEY=VALUE]
+        [--workers 2]
     python bench/study_ranker.py fit FIT.pkl [FIT.pkl ...] --judge SEL.pkl [SEL.pkl ...]
         [--features joints edges ...] [--l2 5.0]
 
@@ -39,7 +40,8 @@ from linknet.data.datasets import split_subsets  # noqa: E402
 from linknet.data.labels import load_dataset  # noqa: E402
 from linknet.evaluation.metrics import match_radius, scoring_truth, solution_correct  # noqa: E402
 from linknet.evaluation.protocol import optimization_record  # noqa: E402
-from linknet.interface.recognize import load_default_model  # noqa: E402
+from linknet.interface.cli import optimizer_settings  # noqa: E402
+from linknet.interface.recognize import load_default_model, with_optimizer  # noqa: E402
 from linknet.pipeline import candidates, candidates_to_input, load_model  # noqa: E402
 from linknet.structure import exact  # noqa: E402
 from linknet.structure.optimize import optimize  # noqa: E402
@@ -48,8 +50,8 @@ from linknet.vision.prepare import prepare_image  # noqa: E402
 _MODEL = {}
 
 
-def _setup(style: str, checkpoint: str | None, k: int, tracer_prior: str | None):
-    model = load_model(checkpoint) if checkpoint else load_default_model(style)
+def _setup(style: str, checkpoint: str | None, k: int, tracer_prior: str | None, settings: dict):
+    model = with_optimizer(load_model(checkpoint) if checkpoint else load_default_model(style), settings)
     config = replace(model.config.optimizer, engine="exact", k_best=k, rerank={})  # the score's own order
     if tracer_prior is not None:
         config = replace(config, tracer_prior=None if tracer_prior == "none" else float(tracer_prior))
@@ -76,7 +78,8 @@ def collect(args) -> int:
         held_out = split_subsets(style_split)[1]
         jobs += [(s.image_path, s.label) for s in load_dataset(data) if s.label.subset not in held_out]
     with ProcessPoolExecutor(args.workers, initializer=_setup,
-                             initargs=(args.style, args.checkpoint, args.k, args.tracer_prior)) as pool:
+                             initargs=(args.style, args.checkpoint, args.k, args.tracer_prior,
+                                       optimizer_settings(args.set))) as pool:
         rows = list(tqdm(pool.map(_one, jobs, chunksize=2), total=len(jobs), desc="images", unit="image"))
     Path(args.out).write_bytes(pickle.dumps(rows))
     print(f"wrote {args.out}: {len(rows)} images, truth among the answers in {sum(any(r['correct']) for r in rows)}")
@@ -153,6 +156,8 @@ def main(argv=None) -> int:
     c.add_argument("--tracer-prior", default=None)
     c.add_argument("--checkpoint", default=None)
     c.add_argument("--workers", type=int, default=2)
+    c.add_argument("--set", action="append", default=[], metavar="optimizer.KEY=VALUE",
+                   help="change a search setting of the model, as evaluate.py --set does")
     f = sub.add_parser("fit")
     f.add_argument("fit", nargs="+")
     f.add_argument("--judge", nargs="+", default=[])

@@ -255,3 +255,22 @@ def test_evaluate_held_out_scores_a_model_on_the_split_test_subsets(tiny_model, 
     predicted = sorted(p.stem for p in (out / "predictions").glob("*.json"))
     assert predicted and all(name.rsplit("_", 1)[0] in TEST_FAMILIES for name in predicted)
     assert read_json(out / "results.json")["images"] == len(predicted) == 3
+
+
+def test_evaluate_held_out_draws_the_split_as_its_config_does_for_a_model_of_both(tiny_model, tmp_path):
+    """A model trained on both splits draws its own mix (six sketches a sketcher); ``--held-out
+    SPLIT`` scores it on the split's held-out images as the split's config draws them."""
+    checkpoint, _ = tiny_model
+    model = load_model(checkpoint)
+    config = replace(model.config, render=replace(model.config.render, textbook_count=20),
+                     data=replace(model.config.data, split="both", cache_dir=str(tmp_path / "cache")))
+    small = save_model(replace(model, config=config), tmp_path / "both.pt")
+    (tmp_path / "textbook.yaml").write_text(f"data: {{cache_dir: {tmp_path / 'cache'}}}\n"
+                                            "render: {textbook_count: 10}\n")
+    spec = importlib.util.spec_from_file_location("evaluate_script", ROOT / "evaluate.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    out = tmp_path / "eval"
+    assert script.main(["--held-out", "textbook", "--out", str(out), "--checkpoint", str(small), "--no-progress",
+                        "--config", str(tmp_path / "textbook.yaml")]) == 0
+    assert read_json(out / "results.json")["images"] == 3  # the model's own 20 images would hold out 6

@@ -142,7 +142,7 @@ def test_unknown_style_and_missing_shipped_model(monkeypatch, tmp_path):
 
 
 # --------------------------------------------------------------------------- the shipped models
-# linknet/models/{textbook,sketch}.pt are always committed: a missing one fails (never skips).
+# linknet/models/{both,textbook,sketch}.pt are always committed: a missing one fails (never skips).
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "linknet" / "examples"
 
@@ -171,7 +171,8 @@ def _correct_rank(solutions, linkage, width=800, height=600):
     return next((k for k, s in enumerate(solutions, 1) if solution_correct(s.linkage, linkage, radius)), None)
 
 
-@pytest.mark.parametrize("name,style", [("fourbar", "textbook"), ("sketch", "sketch")])
+@pytest.mark.parametrize("name,style", [("fourbar", "textbook"), ("sketch", "sketch"), ("fourbar", "both"),
+                                        ("sketch", "both")])
 def test_shipped_model_recognizes_its_bundled_example(tmp_path, name, style):
     from test_animate import assert_moves_rigidly
 
@@ -204,7 +205,7 @@ def test_shipped_model_joints_land_on_resized_copies(tmp_path):
     from linknet.interface.recognize import candidates_to_input
     from linknet.pipeline import candidates
 
-    model = _shipped_model("textbook")
+    model = _shipped_model("both")
     _, r = _generated("fourbar-crank-rocker", 3, "capsule_classic")
     for f in (2.5, 0.6):
         w, h = round(800 * f), round(600 * f)
@@ -219,7 +220,7 @@ def test_shipped_model_joints_land_on_resized_copies(tmp_path):
 def test_shipped_model_finds_nothing_on_a_blank_page(tmp_path):
     Image.new("RGB", (1000, 700), (250, 248, 240)).save(tmp_path / "blank.png")
     with pytest.raises(LinknetError, match="blank.png: no linkage found"):
-        recognize_file(_shipped_model("textbook"), tmp_path / "blank.png", tmp_path / "out")
+        recognize_file(_shipped_model("both"), tmp_path / "blank.png", tmp_path / "out")
 
 
 @pytest.mark.parametrize("family,seed", [("watt1", 0), ("jansen", 0)])

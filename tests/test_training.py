@@ -80,7 +80,7 @@ def test_train_script_rejects_unknown_keys(tmp_path):
     assert "unknown config key 'joints.bogus'" in done.stderr
 
 
-@pytest.mark.parametrize("style", ["textbook", "sketch"])
+@pytest.mark.parametrize("style", ["both", "textbook", "sketch"])
 def test_shipped_checkpoint_is_what_its_config_trains(style):
     """The shipped model's config is its resolved configs/STYLE.yaml, key for key: it was made by
     `python train.py --config configs/STYLE.yaml` with this code's schema (retrain it after a

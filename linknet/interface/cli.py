@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from linknet.errors import LinknetError
+from linknet.interface import DEFAULT_STYLE, STYLES
 
 # Each command imports what it needs inside its own function: `linknet --help`, `show` and
 # `export` then start in a fraction of a second instead of loading torch, kornia and pymoo.
@@ -284,8 +285,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "folders of them, or quoted glob patterns ('figs/**/*.png')")
     r.add_argument("--out", required=True, help="folder for NAME.json (SPEC section 2) and NAME.png per image, and the config.yaml used")
     r.add_argument("--checkpoint", default=None, help="a model from train.py (default: the shipped one)")
-    r.add_argument("--style", choices=["textbook", "sketch"], default="textbook",
-                   help="which shipped model to use when no checkpoint is given")
+    r.add_argument("--style", choices=STYLES, default=DEFAULT_STYLE,
+                   help="which shipped model to use when no checkpoint is given (default: both, "
+                        "one model for figures and sketches alike; textbook, sketch: each split's own)")
     r.add_argument("--seed", type=int, default=0, help="the optimizer's seed (same seed, same solutions)")
     r.add_argument("--animate", action="store_true", help="also write NAME.gif and NAME.csv of the motion")
     r.add_argument("--crank", default=None, help="driving crank as 'G,M' (ground pivot, moving joint)")
@@ -317,8 +319,8 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--port", type=int, default=8000)
     w.add_argument("--host", default="127.0.0.1", help="address to bind (default: this machine only)")
     w.add_argument("--checkpoint", default=None, help="a model from train.py (default: the shipped one)")
-    w.add_argument("--style", choices=["textbook", "sketch"], default="textbook",
-                   help="which shipped model to use when no checkpoint is given")
+    w.add_argument("--style", choices=STYLES, default=DEFAULT_STYLE,
+                   help="which shipped model to use when no checkpoint is given (default: both)")
     w.add_argument("--workdir", default=None, help="where each upload's folder goes (default: TMP/linknet-serve)")
     w.add_argument("--max-age-hours", type=float, default=12.0, help="remove work folders untouched this long")
     w.set_defaults(func=_cmd_serve)

@@ -28,6 +28,7 @@ from PIL import Image
 from linknet.candidates import Candidates, Solution
 from linknet.config import config_from_dict, config_to_dict
 from linknet.errors import LinknetError
+from linknet.interface import DEFAULT_STYLE, STYLES
 from linknet.executor import JobFailed, SerialExecutor
 from linknet.fileio import atomic_write_bytes, atomic_write_json, check_outputs, ensure_dir, to_pil
 from linknet.mechanics.animate import animation_files, describe_motion
@@ -48,17 +49,16 @@ from linknet.viz import draw_candidates, draw_linkage, side_by_side
 #: Longer side of the overlay PNG (larger inputs are drawn scaled down).
 MAX_OVERLAY_SIDE = 1600
 MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
-STYLES = ("textbook", "sketch")
 
 
 def shipped_checkpoint(style: str) -> Path:
-    """The default model of a drawing style, shipped in ``linknet/models/``."""
+    """The shipped model of a drawing style (:data:`STYLES`), in ``linknet/models/``."""
     if style not in STYLES:
-        raise LinknetError(f"unknown style {style!r} (choose {' or '.join(STYLES)})")
+        raise LinknetError(f"unknown style {style!r} (choose {', '.join(STYLES)})")
     return MODELS_DIR / f"{style}.pt"
 
 
-def load_default_model(style: str):
+def load_default_model(style: str = DEFAULT_STYLE):
     """The shipped model of ``style``, with a clear error where the installation lacks it."""
 
     path = shipped_checkpoint(style)
