@@ -6,6 +6,9 @@ subsets, and judged on others.
         [--workers 2]
     python bench/study_ranker.py fit FIT.pkl [FIT.pkl ...] --judge SEL.pkl [SEL.pkl ...]
         [--features joints edges ...] [--l2 5.0]
+    python bench/study_ranker.py cross SET.pkl [SET.pkl ...] [--features ...] [--l2 5.0]
+    python bench/study_ranker.py search IN.pkl OUT.pkl --checkpoint MODEL.pt [--budget NODES]
+        [--strongest 6,8] [--k 30]
 
 ``collect`` runs the model's vision stages and the exact search (its ``k`` best answers) on every
 image of the labelled folders ``DATA`` (new images of the training subsets: ``linknet generate
@@ -17,7 +20,16 @@ match radius.
 image's answers (a conditional logit over the answers of every image whose answers hold the
 truth, an L2 pull towards the score's own weights), then re-orders the answers of the ``--judge``
 sets by it and prints solvable, first and top 5 (of the solvable) and the user effort ratio, the
-score as it is beside the fitted one. The held-out subsets and the real drawings take no part.
+score as it is beside the fitted one. ``cross`` judges each set by weights fitted on the others
+and sums solvable, first and top 5 by split (the file name's ``tb`` or ``sk``: figures or
+sketches). Besides the score's parts (:data:`~linknet.structure.exact.TERMS`), ``--features``
+may name parts read from the candidates alone (:data:`EXTRA`).
+
+``search`` runs the exact search again on a ``collect`` file's candidates, with a node budget
+(``exact.MAX_NODES``) and fallback sizes (``exact.STRONGEST``) of its own, and writes the
+answers as ``collect`` does (the model's search settings, its re-ranking set aside), with each
+image's search seconds: what a search that finds more would change, without the vision stages.
+The held-out subsets and the real drawings take no part.
 """
 from __future__ import annotations
 
@@ -25,6 +37,7 @@ import argparse
 import json
 import pickle
 import sys
+import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
@@ -86,8 +99,34 @@ def collect(args) -> int:
     return 0
 
 
+def _log_odds(p) -> np.ndarray:
+    p = np.clip(np.asarray(p, np.float64), 1e-4, 1 - 1e-4)
+    return np.log(p) - np.log1p(-p)
+
+
+def extra_parts(row, solution) -> dict[str, float]:
+    """Parts of an answer read from the candidates alone, beside the score's (:data:`EXTRA`):
+    its joints and edges counted, its edges' negative log-odds, its weakest edge and joint, and
+    the confident joints (probability above 0.9) it leaves out."""
+    cands = row["cands"]
+    joints, edges = _log_odds(cands.joint_probability), _log_odds(cands.edge_probability)
+    index = {tuple(map(int, e)): k for k, e in enumerate(cands.edges)}
+    used = [int(v) for v in solution.candidate_joints]
+    taken = [index[e] for e in (tuple(sorted((used[i], used[j]))) for i, j in solution.linkage.edges) if e in index]
+    return {"n_joints": float(len(used)), "n_edges": float(len(taken)),
+            "weak_edges": float(np.minimum(0.0, edges[taken]).sum()),
+            "edge_min": float(edges[taken].min()) if taken else 0.0,
+            "joint_min": float(joints[used].min()) if used else 0.0,
+            "strong_unused": float(np.sum(joints > np.log(9.0)) - np.sum(joints[used] > np.log(9.0)))}
+
+
+EXTRA = ("n_joints", "n_edges", "weak_edges", "edge_min", "joint_min", "strong_unused")
+
+
 def features(row, names) -> np.ndarray:
     terms = row["result"].extra.get("terms") or []
+    if any(n in EXTRA for n in names):
+        terms = [{**t, **extra_parts(row, s)} for t, s in zip(terms, row["result"].solutions)]
     return np.array([[t[n] for n in names] for t in terms], np.float64).reshape(-1, len(names))
 
 
@@ -112,13 +151,22 @@ def fit(rows, names, w0, l2: float) -> np.ndarray:
     return res.x
 
 
+def reorder(row, names, w) -> tuple[list[int], list[float]]:
+    """``row``'s answers ordered by the weights ``w`` of the parts ``names`` (the score's and
+    :data:`EXTRA`; ties keep the score's order), as ``optimizer.rerank`` orders them: the order
+    and each one's sum, in that order."""
+    sums = features(row, names) @ np.asarray(w, np.float64)
+    order = sorted(range(len(sums)), key=lambda i: -sums[i])
+    return order, [float(sums[i]) for i in order]
+
+
 def judge(rows, names, w) -> dict:
     recs = []
     for r in rows:
         result = r["result"]
         terms = result.extra.get("terms") or []
         if len(terms) == len(result.solutions) and terms:  # as the engine re-ranks (optimizer.rerank)
-            order, sums = exact.rerank_order(terms, dict(zip(names, w)))
+            order, sums = reorder(r, names, w)
             result = replace(result, solutions=tuple(result.solutions[i] for i in order[:5]),
                              extra={**result.extra, "log_posterior": sums[:5]})
         else:
@@ -135,13 +183,66 @@ def fit_main(args) -> int:
     fit_rows = [r for f in args.fit for r in pickle.loads(Path(f).read_bytes())]
     judged = {f: pickle.loads(Path(f).read_bytes()) for f in args.judge}
     names = list(args.features)
-    w0 = np.array([fit_rows[0]["weights0"][n] for n in names])
+    w0 = initial_weights(fit_rows[0], names)
     w = fit(fit_rows, names, w0, args.l2)
     print(json.dumps({"weights": dict(zip(names, np.round(w, 3).tolist()))}))
     print("optimizer:\n  rerank: {" + ", ".join(f"{n}: {v:.3f}" for n, v in zip(names, w)) + "}")
     for f, rows in {"fit": fit_rows, **judged}.items():
         print(json.dumps({"set": f, "score": "as it is", **judge(rows, names, w0)}))
         print(json.dumps({"set": f, "score": "fitted", **judge(rows, names, w)}))
+    return 0
+
+
+def initial_weights(row, names) -> np.ndarray:
+    """The score's own weight of each part (0 for the parts it does not weigh)."""
+    return np.array([row["weights0"].get(n, 0.0) for n in names])
+
+
+def cross_main(args) -> int:
+    sets = {f: pickle.loads(Path(f).read_bytes()) for f in args.sets}
+    names = list(args.features)
+    w0 = initial_weights(next(iter(sets.values()))[0], names)
+    totals: dict = {}
+    for f, rows in sets.items():
+        w = fit([r for g, other in sets.items() if g != f for r in other], names, w0, args.l2)
+        judged = judge(rows, names, w)
+        split = "sketches" if "sk" in Path(f).stem else "figures"
+        t = totals.setdefault(split, {"solvable": 0, "first": 0, "top5": 0})
+        for key in t:
+            t[key] += judged[key]
+        print(json.dumps({"set": f, **judged}))
+    print(json.dumps({"cross-fitted": totals, "features": names}))
+    return 0
+
+
+_SEARCH = {}
+
+
+def _search_setup(checkpoint: str, k: int, budget: int, strongest: tuple[int, ...]):
+    exact.MAX_NODES, exact.STRONGEST = budget, strongest
+    config = load_model(checkpoint).config.optimizer
+    _SEARCH["config"] = replace(config, engine="exact", k_best=k, rerank={})
+
+
+def _search_one(row):
+    t0 = time.perf_counter()
+    result = optimize(row["cands"], _SEARCH["config"])
+    seconds = time.perf_counter() - t0
+    correct = [bool(solution_correct(s.linkage, row["truth"], row["radius"])) for s in result.solutions]
+    return {**row, "result": result, "correct": correct, "seconds": seconds}
+
+
+def search_main(args) -> int:
+    rows = pickle.loads(Path(args.input).read_bytes())
+    strongest = tuple(int(v) for v in args.strongest.split(",") if v)
+    with ProcessPoolExecutor(args.workers, initializer=_search_setup,
+                             initargs=(args.checkpoint, args.k, args.budget, strongest)) as pool:
+        out = list(tqdm(pool.map(_search_one, rows, chunksize=2), total=len(rows), desc="images", unit="image"))
+    Path(args.out).write_bytes(pickle.dumps(out))
+    seconds = [r["seconds"] for r in out]
+    print(json.dumps({"out": args.out, "images": len(out), "truth among the answers": sum(any(r["correct"]) for r in out),
+                      "exhausted": sum(bool(r["result"].extra.get("exhausted")) for r in out),
+                      "mean_s": round(float(np.mean(seconds)), 3), "max_s": round(float(np.max(seconds)), 2)}))
     return 0
 
 
@@ -163,8 +264,20 @@ def main(argv=None) -> int:
     f.add_argument("--judge", nargs="+", default=[])
     f.add_argument("--features", nargs="+", default=list(exact.TERMS))
     f.add_argument("--l2", type=float, default=5.0)
+    x = sub.add_parser("cross")
+    x.add_argument("sets", nargs="+")
+    x.add_argument("--features", nargs="+", default=list(exact.TERMS))
+    x.add_argument("--l2", type=float, default=5.0)
+    s = sub.add_parser("search")
+    s.add_argument("input")
+    s.add_argument("out")
+    s.add_argument("--checkpoint", required=True)
+    s.add_argument("--budget", type=int, default=exact.MAX_NODES)
+    s.add_argument("--strongest", default=",".join(map(str, exact.STRONGEST)))
+    s.add_argument("--k", type=int, default=30)
+    s.add_argument("--workers", type=int, default=2)
     args = p.parse_args(argv)
-    return collect(args) if args.cmd == "collect" else fit_main(args)
+    return {"collect": collect, "fit": fit_main, "cross": cross_main, "search": search_main}[args.cmd](args)
 
 
 if __name__ == "__main__":
